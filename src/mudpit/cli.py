@@ -1,0 +1,143 @@
+"""The ``mudpit`` command line: one entry point, one sub-command per capability."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _cmd_scenarios_list(args) -> int:
+    from mudpit.terrain.scenarios import format_table, scenario_set
+
+    sys.stdout.write(format_table(scenario_set(args.set, args.kappa_a), args.format))
+    if args.format == "json":
+        sys.stdout.write("\n")
+    return 0
+
+
+def _cmd_scenarios_show(args) -> int:
+    from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
+    from mudpit.terrain.scenarios import get_scenario
+
+    scenario = get_scenario(args.id, args.kappa_a)
+    out = Path(args.out)
+    paths = [
+        adhesion_maps(scenario, out / f"{scenario.id}_adhesion.png"),
+        pit_surface(scenario, out / f"{scenario.id}_pit.png"),
+    ]
+    for p in paths:
+        print(p)
+    return 0
+
+
+def constraints_report(kappa_a: float = 1.0) -> tuple[list[dict], list[dict]]:
+    """d_max per b_m (geometric check beside the printed Eq. 5) and violation counts per set."""
+    from mudpit.terrain.interference import geometric_d_max, printed_formula_d_max
+    from mudpit.terrain.scenarios import S_BM, S_BM_EXTRAP, SET_NAMES, scenario_set
+
+    per_bm = [
+        {
+            "b_m": b,
+            "d_max_geometric": round(geometric_d_max(b), 3),
+            "d_max_printed_eq5": round(float(printed_formula_d_max(b)), 3),
+        }
+        for b in sorted(set(S_BM) | set(S_BM_EXTRAP))
+    ]
+    per_set = []
+    for name in SET_NAMES:
+        sc = scenario_set(name, kappa_a)
+        per_set.append(
+            {
+                "set": name,
+                "scenarios": len(sc),
+                "traction_infeasible_eq4": sum(not s.traction_feasible for s in sc),
+                "interference_geometric": sum(s.interference for s in sc),
+                "interference_printed_eq5": sum(s.interference_printed for s in sc),
+                "breaks_either": sum(s.interference or not s.traction_feasible for s in sc),
+            }
+        )
+    return per_bm, per_set
+
+
+def _print_rows(title: str, rows: list[dict]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title)
+    for key in rows[0]:
+        table.add_column(key, justify="right")
+    for row in rows:
+        table.add_row(*(str(v) for v in row.values()))
+    Console(width=120).print(table)
+
+
+def _cmd_scenarios_constraints(args) -> int:
+    from mudpit.terrain.interference import ARTICULATION_GROUND_CLEARANCE_M
+
+    per_bm, per_set = constraints_report(args.kappa_a)
+    _print_rows(
+        "No-interference boundary d_max(b_m), m (geometric check with joint clearance "
+        f"{ARTICULATION_GROUND_CLEARANCE_M} m, beside the printed Eq. 5)",
+        per_bm,
+    )
+    _print_rows(f"Constraint violations per set (a_m from Eq. 4 with kappa_a = {args.kappa_a})", per_set)
+    return 0
+
+
+def _cmd_run(args) -> int:
+    """The main job (until training lands): the three sets, their constraints and the typical pits."""
+    from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
+    from mudpit.terrain.scenarios import get_scenario
+
+    per_bm, per_set = constraints_report()
+    _print_rows("Scenario sets", per_set)
+    _print_rows("No-interference boundary d_max(b_m), m", per_bm)
+    out = Path(args.out)
+    for sid in ("extrap-mu0.68-b3.3-d0.50", "extrap-mu0.52-b3.3-d0.60", "extrap-mu0.37-b3.3-d0.70"):
+        s = get_scenario(sid)
+        for p in (adhesion_maps(s, out / f"{sid}_adhesion.png"), pit_surface(s, out / f"{sid}_pit.png")):
+            print(f"wrote {p}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="the main job on its embedded default")
+    run.add_argument("--out", default="results/run", help="output directory (default: results/run)")
+    run.set_defaults(func=_cmd_run)
+
+    sc = sub.add_parser("scenarios", help="the paper's scenario sets")
+    sc_sub = sc.add_subparsers(dest="scenarios_command", required=True)
+    kappa = argparse.ArgumentParser(add_help=False)
+    kappa.add_argument("--kappa-a", type=float, default=1.0, help="a_m margin over Eq. (4) (default 1.0)")
+
+    ls = sc_sub.add_parser("list", parents=[kappa], help="one row per scenario")
+    ls.add_argument("--set", required=True, choices=["train", "interp", "extrap"])
+    ls.add_argument("--format", default="csv", choices=["csv", "json"])
+    ls.set_defaults(func=_cmd_scenarios_list)
+
+    show = sc_sub.add_parser("show", parents=[kappa], help="Fig. 5 and Fig. 7 style figures of one scenario")
+    show.add_argument("id", help="scenario id, e.g. extrap-mu0.37-b3.3-d0.70")
+    show.add_argument("--out", required=True, help="output directory")
+    show.set_defaults(func=_cmd_scenarios_show)
+
+    cons = sc_sub.add_parser("constraints", parents=[kappa], help="Eq. (4)/(5) boundaries and violations")
+    cons.set_defaults(func=_cmd_scenarios_constraints)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as err:  # bad input: a clear message, no traceback
+        print(f"mudpit: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Experiments layer: figures, reports and (later) training and evaluation runs."""
