@@ -1,0 +1,1 @@
+"""MDP layer (Section 3.1): observation, action mapping and command filter, TICR reward."""

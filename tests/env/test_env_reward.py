@@ -1,0 +1,328 @@
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.reward import (
+    RewardSignals,
+    adaptive_speed_limit,
+    adhesion_ema,
+    exploration_reward,
+    instantaneous_difficulty,
+    progress_reward,
+    relative_adhesion,
+    reward_init,
+    reward_step,
+    smooth_difficulty,
+    smoothness_reward,
+    speed_reward,
+    terminal_reward,
+    time_reward,
+)
+
+CFG = EnvConfig()
+
+
+def signals(**kw):
+    base = dict(
+        r_s=0.0,
+        mu_eff=0.4,
+        mu_base=0.4,
+        g_c=0.0,
+        g_max=1.2,
+        v_forward_mps=0.0,
+        climb_height_m=0.0,
+        theta_sw_filtered_deg=0.0,
+        v_filtered_mps=0.0,
+        success=False,
+        failure=False,
+        truncated=False,
+    )
+    base.update(kw)
+    return RewardSignals(**{k: jnp.asarray(v) for k, v in base.items()})
+
+
+def run(cfg, seq, init=None):
+    """reward_step over a list of signal dicts (jitted once per cfg); returns the list of terms."""
+    step = jax.jit(lambda r, s: reward_step(r, s, cfg))
+    state = reward_init(signals(**(init or {})), cfg)
+    out = []
+    for kw in seq:
+        state, terms = step(state, signals(**kw))
+        out.append(terms)
+    return state, out
+
+
+# ---- single equations --------------------------------------------------------------------------------
+
+
+def test_progress_eq12():
+    assert float(progress_reward(1.30, 1.25, 100.0)) == pytest.approx(5.0)  # 100 * 0.05
+    assert float(progress_reward(1.20, 1.25, 100.0)) == pytest.approx(-5.0)  # backward: penalty
+
+
+def test_difficulty_eq15_16():
+    # mu_nor = (0.455 - 0.35) / 0.35 = 0.3, g_nor = 0.48 / 1.2 = 0.4
+    assert float(instantaneous_difficulty(0.455, 0.48, 1.2, CFG)) == pytest.approx(0.5 * 0.7 + 0.5 * 0.4)
+    cfg = EnvConfig(alpha_d=0.7, beta_d=0.3)
+    assert float(instantaneous_difficulty(0.455, 0.48, 1.2, cfg)) == pytest.approx(0.49 + 0.12)
+    # normalised values are clipped to [0, 1]: mu_eff below mu_min and g_c above g_max give D = 1
+    assert float(instantaneous_difficulty(0.33, 1.5, 1.2, CFG)) == pytest.approx(1.0)
+    # easiest possible: mu_eff above mu_max on flat ground gives D = 0
+    assert float(instantaneous_difficulty(0.72, 0.0, 1.2, CFG)) == pytest.approx(0.0)
+
+
+def test_smoothing_eq17():
+    assert float(smooth_difficulty(0.2, 0.55, 0.9)) == pytest.approx(0.9 * 0.2 + 0.1 * 0.55)  # 0.235
+
+
+def test_adaptive_speed_limit_eq14():
+    assert float(adaptive_speed_limit(0.0, CFG)) == pytest.approx(1.5)
+    assert float(adaptive_speed_limit(0.5, CFG)) == pytest.approx(1.5 * (1 - 0.6 * 0.5))  # 1.05
+    assert float(adaptive_speed_limit(1.0, CFG)) == pytest.approx(0.6)
+    # the floor: 1.5 * (1 - 0.9) = 0.15 < v_min_eff = 0.2
+    assert float(adaptive_speed_limit(1.0, EnvConfig(k_t=0.9))) == pytest.approx(0.2)
+
+
+def test_speed_band_eq13_penalises_both_sides_and_is_zero_inside():
+    v_adap = 1.05
+    assert float(speed_reward(0.05, v_adap, CFG)) == pytest.approx(-2.0 * 0.15)  # below v_min_eff
+    assert float(speed_reward(-0.5, v_adap, CFG)) == pytest.approx(-2.0 * 0.7)  # reversing
+    assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-2.0 * 0.25)  # above v_max_adap
+    for v in (0.2, 0.8, 1.05):
+        assert float(speed_reward(v, v_adap, CFG)) == 0.0
+
+
+def test_smoothness_eq18():
+    cfg = EnvConfig(v_max_forward_mps=2.0)  # V_max = max(2.0, 1.0) = 2
+    # d_sw = 150 / 1500 = 0.1, d_v = 0.4 / 2 = 0.2: -0.5 (0.01 + 0.04) = -0.025
+    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-0.025)
+    cfg = EnvConfig(v_max_forward_mps=2.0, v_max_reverse_mps=2.5)  # V_max = 2.5
+    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-0.5 * (0.01 + 0.0256))
+    assert float(smoothness_reward(300.0, 300.0, 0.5, 0.5, cfg)) == 0.0
+
+
+def test_time_eq19():
+    assert time_reward(CFG) == -0.2
+
+
+def test_terminal_eq26_signs():
+    f, t = False, True
+    values = [
+        terminal_reward(t, f, f, 200.0),  # success
+        terminal_reward(f, t, f, 200.0),  # failure
+        terminal_reward(f, f, t, 200.0),  # timeout
+        terminal_reward(f, f, f, 200.0),  # running
+        terminal_reward(t, t, f, 200.0),  # success and rollover at once: failure
+    ]
+    np.testing.assert_allclose(values, [200.0, -200.0, -200.0, 0.0, -200.0])
+
+
+def test_adhesion_ema_and_relative_adhesion_eq21():
+    assert float(adhesion_ema(0.40, 0.43, 0.7)) == pytest.approx(0.409)
+    assert float(relative_adhesion(0.415, 0.40, 0.03)) == pytest.approx(0.5, rel=1e-5)
+    assert float(relative_adhesion(0.50, 0.40, 0.03)) == 1.0  # clipped to the stated [-1, 1]
+
+
+def test_exploration_reward_eq23_25_single_evaluations():
+    # window end: decayed record 0.9 * 0.5 = 0.45; 0.8 > 0.45 + 0.05 and climbed 5 cm >= 2 cm:
+    # R = 50 (0.8 - 0.45 - 0.05) = 15, record -> 0.8
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, True, CFG)
+    assert (float(r), float(m_best), bool(fired)) == (pytest.approx(15.0), pytest.approx(0.8), True)
+    # no climb (1 cm < eps_h): nothing, the record only decays
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.01, True, CFG)
+    assert (float(r), float(m_best), bool(fired)) == (0.0, pytest.approx(0.45), False)
+    # climbed, but 0.49 does not beat 0.45 + 0.05
+    r, m_best, fired = exploration_reward(0.49, 0.5, 0.05, True, CFG)
+    assert (float(r), float(m_best), bool(fired)) == (0.0, pytest.approx(0.45), False)
+    # between window ends nothing is evaluated and nothing decays
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, False, CFG)
+    assert (float(r), float(m_best), bool(fired)) == (0.0, 0.5, False)
+
+
+# ---- the stateful step -------------------------------------------------------------------------------
+
+
+def test_first_step_every_term_by_hand():
+    # Reset: mu_eff 0.4 -> mu_nor 0.05 / 0.35, g_c 0: D_0 = 0.5 (1 - 0.142857) = 0.428571 = D*_0.
+    # Step: r_s 0.1, mu_eff 0.4105 (mu_nor 0.172857), g_c 0.3 (g_nor 0.25), v 0.5, theta~ 150, v~ 0.5.
+    state, (t,) = run(
+        CFG,
+        [dict(r_s=0.1, mu_eff=0.4105, g_c=0.3, v_forward_mps=0.5, climb_height_m=0.02,
+              theta_sw_filtered_deg=150.0, v_filtered_mps=0.5)],
+    )  # fmt: skip
+    d1 = 0.5 * (1 - 0.0605 / 0.35) + 0.5 * 0.25  # 0.538571
+    d_star = 0.9 * 0.5 * (1 - 0.05 / 0.35) + 0.1 * d1  # 0.439571
+    v_adap = 1.5 * (1 - 0.6 * d_star)  # 1.104386, v = 0.5 inside the band
+    smooth = -0.5 * ((150 / 1500) ** 2 + (0.5 / 1.667) ** 2)  # -0.049982
+    assert float(t.progress) == pytest.approx(10.0, rel=1e-5)
+    assert float(t.difficulty) == pytest.approx(d1, rel=1e-5)
+    assert float(t.difficulty_smoothed) == pytest.approx(d_star, rel=1e-5)
+    assert float(t.v_max_adap) == pytest.approx(v_adap, rel=1e-5)
+    assert float(t.speed) == 0.0
+    assert float(t.smooth) == pytest.approx(smooth, rel=1e-5)
+    assert float(t.time) == pytest.approx(-0.2)
+    assert float(t.self_) == pytest.approx(10.0 + smooth - 0.2, rel=1e-5)
+    assert float(t.mu_rel) == pytest.approx((0.7 * 0.4 + 0.3 * 0.4105 - 0.4) / 0.03, rel=1e-4)  # 0.105
+    assert float(t.tae) == 0.0 and float(t.terminal) == 0.0
+    assert float(t.total) == pytest.approx(10.0 + smooth - 0.2, rel=1e-5)
+    assert int(state.step) == 1 and float(state.r_s_prev) == pytest.approx(0.1)
+
+
+def test_d_star_smooths_a_step_in_difficulty():
+    # reset on easy ground (D_0 = 0), then D = 1 every step: D*_n = 1 - 0.9^n
+    _, terms = run(CFG, [dict(mu_eff=0.30, g_c=1.2)] * 5, init=dict(mu_eff=0.75))
+    got = [float(t.difficulty_smoothed) for t in terms]
+    np.testing.assert_allclose(got, [1 - 0.9**n for n in range(1, 6)], rtol=1e-5)
+    np.testing.assert_allclose([float(t.difficulty) for t in terms], 1.0)
+
+
+def test_window_max_is_over_exactly_the_last_t_win_steps():
+    cfg = EnvConfig(t_win=4, rho_mu=0.0)  # no EMA: mu_rel_t = (mu_eff_t - 0.4) / 0.03
+    # reset value (mu_rel 1.0) is not part of any window; spike 0.9 at step 3, 0.3 otherwise
+    seq = [dict(mu_eff=0.4 + 0.03 * (0.9 if k == 3 else 0.3)) for k in range(1, 10)]
+    _, terms = run(cfg, seq, init=dict(mu_eff=0.43))
+    m = [float(t.window_max) for t in terms]
+    # steps 1, 2: 0.3 (the reset value is excluded); 3..6 include step 3; 7.. do not
+    np.testing.assert_allclose(m, [0.3, 0.3, 0.9, 0.9, 0.9, 0.9, 0.3, 0.3, 0.3], rtol=1e-5)
+
+
+def test_record_decays_by_eta_each_window_and_holds_between():
+    cfg = EnvConfig(t_win=4)  # no climb, so R_TAE never fires and only forgetting acts
+    _, terms = run(cfg, [dict(mu_eff=0.43)] * 12)
+    m_best = [float(t.m_best) for t in terms]
+    expect = [1.0] * 3 + [0.9] * 4 + [0.81] * 4 + [0.729]
+    np.testing.assert_allclose(m_best, expect, rtol=1e-6)
+    assert [bool(t.window_end) for t in terms] == [k % 4 == 0 for k in range(1, 13)]
+    assert all(float(t.tae) == 0.0 for t in terms)
+
+
+def _tae_case(mu_rel, climb_per_step):
+    cfg = EnvConfig(t_win=2, eta_mu=0.5, rho_mu=0.0)  # k_mu 50, delta_mu 0.05, eps_h 0.02
+    seq = [dict(mu_eff=0.4 + 0.03 * mu_rel, climb_height_m=climb_per_step * k) for k in range(1, 7)]
+    _, terms = run(cfg, seq, init=dict(mu_eff=0.4 + 0.03 * mu_rel))
+    return [float(t.tae) for t in terms], [float(t.m_best) for t in terms], [bool(t.tae_fired) for t in terms]
+
+
+def test_tae_fires_only_when_record_and_climb_both_hold():
+    # record and climb (5 cm per step, 10 cm per window): window 1 (t=2): decayed 0.5, 0.8 > 0.55:
+    # 50 (0.8 - 0.5 - 0.05) = 12.5, record 0.8; window 2 (t=4): decayed 0.4: 50 (0.8 - 0.4 - 0.05) = 17.5
+    tae, m_best, fired = _tae_case(0.8, 0.05)
+    np.testing.assert_allclose(tae, [0.0, 12.5, 0.0, 17.5, 0.0, 17.5], rtol=1e-4)
+    np.testing.assert_allclose(m_best, [1.0, 0.8, 0.8, 0.8, 0.8, 0.8], rtol=1e-5)
+    assert fired == [False, True, False, True, False, True]
+    # record but no climb: never, the record only decays 1 -> 0.5 -> 0.25 -> 0.125
+    tae, m_best, fired = _tae_case(0.8, 0.0)
+    assert tae == [0.0] * 6 and not any(fired)
+    np.testing.assert_allclose(m_best, [1.0, 0.5, 0.5, 0.25, 0.25, 0.125], rtol=1e-6)
+    # climb 0.9 cm per step = 1.8 cm per window < eps_h = 2 cm: never
+    tae, _, fired = _tae_case(0.8, 0.009)
+    assert tae == [0.0] * 6 and not any(fired)
+    # climb but a low window max 0.25: 0.25 > 0.5 + 0.05 no, > 0.25 + 0.05 no, > 0.125 + 0.05 yes (t=6):
+    # 50 (0.25 - 0.125 - 0.05) = 3.75
+    tae, m_best, fired = _tae_case(0.25, 0.05)
+    np.testing.assert_allclose(tae, [0.0] * 5 + [3.75], rtol=1e-4)
+    assert fired == [False] * 5 + [True]
+    assert m_best[-1] == pytest.approx(0.25, rel=1e-5)
+
+
+def test_initial_record_of_one_needs_forgetting_first():
+    # mu_rel = 1 (the top of its range), climbing. eta 0.97: window 1 bar = 0.97 + 0.05 > 1, no reward;
+    # window 2 bar = 0.9409 + 0.05 < 1: 50 (1 - 0.9409 - 0.05) = 0.455
+    cfg = EnvConfig(t_win=3, eta_mu=0.97, rho_mu=0.0)
+    seq = [dict(mu_eff=0.43, climb_height_m=0.05 * k) for k in range(1, 7)]
+    _, terms = run(cfg, seq, init=dict(mu_eff=0.43))
+    np.testing.assert_allclose([float(t.tae) for t in terms], [0, 0, 0, 0, 0, 0.455], atol=2e-4)
+
+
+def test_climb_of_the_window_spans_exactly_t_win_steps():
+    # t_win 3. The whole climb (0.1 m) happens in step 4, the first step of window 2 (steps 4-6), so
+    # Delta h(t=6) = h_6 - h_3 = 0.1 must see it; window 1 (t=3) saw none: h_3 - h_0 = 0.
+    cfg = EnvConfig(t_win=3, eta_mu=0.5, rho_mu=0.0)
+    heights = [0.0, 0.0, 0.0, 0.1, 0.1, 0.1]
+    seq = [dict(mu_eff=0.4 + 0.03 * 0.9, climb_height_m=h) for h in heights]
+    _, terms = run(cfg, seq, init=dict(mu_eff=0.4))
+    # Delta h_t = h_t - h_(t-3), with h_0 = 0 from the reset
+    np.testing.assert_allclose([float(t.window_climb) for t in terms], [0, 0, 0, 0.1, 0.1, 0.1], atol=1e-7)
+    fired = [bool(t.tae_fired) for t in terms]
+    assert fired == [False, False, False, False, False, True]
+    # window 2: record 1 -> 0.5 -> 0.25: 50 (0.9 - 0.25 - 0.05) = 30
+    assert float(terms[-1].tae) == pytest.approx(30.0, rel=1e-4)
+    # the same climb one step later (step 7) falls outside window 2, and step 7 ends no window
+    heights = [0.0] * 6 + [0.1]
+    seq = [dict(mu_eff=0.4 + 0.03 * 0.9, climb_height_m=h) for h in heights]
+    _, terms = run(cfg, seq, init=dict(mu_eff=0.4))
+    assert not any(bool(t.tae_fired) for t in terms)
+    assert float(terms[5].window_climb) == 0.0 and float(terms[6].window_climb) == pytest.approx(0.1)
+
+
+def test_total_is_the_sum_of_the_terms_and_terminal_is_added():
+    _, (t,) = run(CFG, [dict(r_s=0.2, v_forward_mps=2.0, theta_sw_filtered_deg=300.0, success=True)])
+    assert float(t.terminal) == 200.0
+    assert float(t.self_) == pytest.approx(float(t.progress + t.speed + t.smooth + t.time), rel=1e-6)
+    assert float(t.total) == pytest.approx(float(t.self_ + t.tae + t.terminal), rel=1e-6)
+    assert float(t.speed) < 0.0  # 2.0 m/s is above any v_max_adap
+    _, (t,) = run(CFG, [dict(truncated=True)])
+    assert float(t.terminal) == -200.0
+
+
+def test_nonfinite_signals_give_a_finite_reward_and_keep_the_memory():
+    cfg = EnvConfig()
+    state0 = reward_init(signals(r_s=0.5), cfg)
+    state, t = jax.jit(lambda r, s: reward_step(r, s, cfg))(
+        state0, signals(r_s=jnp.nan, mu_eff=jnp.inf, failure=True)
+    )
+    assert bool(t.nonfinite)
+    assert float(t.total) == -200.0 and float(t.progress) == 0.0 and float(t.tae) == 0.0
+    assert float(state.r_s_prev) == 0.5 and float(state.mu_ema) == pytest.approx(0.4)
+    assert int(state.step) == 1
+    assert all(bool(jnp.all(jnp.isfinite(x))) for x in (state.r_s_prev, state.d_star, state.m_best))
+
+
+def test_jit_vmap_over_64_states_matches_single_calls():
+    cfg = EnvConfig(t_win=3, eta_mu=0.6)
+    n, steps = 64, 7
+    rng = np.random.default_rng(0)
+    rand = lambda lo, hi, shape=(steps, n): jnp.asarray(rng.uniform(lo, hi, shape), jnp.float32)  # noqa: E731
+    seq = RewardSignals(
+        r_s=jnp.cumsum(rand(-0.05, 0.15), axis=0),
+        mu_eff=rand(0.38, 0.44),
+        mu_base=jnp.broadcast_to(rand(0.40, 0.42, (n,)), (steps, n)),
+        g_c=rand(0.0, 1.0),
+        g_max=jnp.full((steps, n), 1.2),
+        v_forward_mps=rand(-1.0, 1.8),
+        climb_height_m=jnp.cumsum(rand(-0.01, 0.04), axis=0),
+        theta_sw_filtered_deg=rand(-1500.0, 1500.0),
+        v_filtered_mps=rand(-1.0, 1.667),
+        success=jnp.asarray(rng.uniform(size=(steps, n)) < 0.1),
+        failure=jnp.asarray(rng.uniform(size=(steps, n)) < 0.1),
+        truncated=jnp.zeros((steps, n), bool),
+    )
+    init_sig = jax.tree_util.tree_map(lambda x: x[0], seq)
+    batched_step = jax.jit(jax.vmap(lambda r, s: reward_step(r, s, cfg)))
+    state = jax.vmap(lambda s: reward_init(s, cfg))(init_sig)
+    assert state.mu_rel_buf.shape == (n, 3)
+    batched = []
+    for k in range(steps):
+        state, terms = batched_step(state, jax.tree_util.tree_map(lambda x, k=k: x[k], seq))
+        batched.append(terms)
+
+    single_step = jax.jit(lambda r, s: reward_step(r, s, cfg))
+    fired_any = False
+    for i in range(n):
+        pick = lambda tree, i=i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
+        s_state = reward_init(pick(init_sig), cfg)
+        for k in range(steps):
+            s_state, s_terms = single_step(s_state, pick(jax.tree_util.tree_map(lambda x, k=k: x[k], seq)))
+            for f in dataclasses.fields(s_terms):
+                np.testing.assert_allclose(
+                    getattr(s_terms, f.name), getattr(batched[k], f.name)[i], rtol=1e-6, atol=1e-6,
+                    err_msg=f"{f.name} env {i} step {k}",
+                )  # fmt: skip
+            fired_any |= bool(s_terms.tae_fired)
+        for f in dataclasses.fields(s_state):
+            np.testing.assert_allclose(getattr(s_state, f.name), getattr(state, f.name)[i], rtol=1e-6)
+    assert fired_any  # the comparison covered R_TAE events, not only zeros
