@@ -41,6 +41,24 @@ class PitShape:
     b_m: jax.Array | float  # short semi-axis (y)
     rim_fillet: float = DEFAULT_RIM_FILLET
 
+    def height_and_gradient(self, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
+        return height_and_gradient(self, xy)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class InclinedPlane:
+    """A uniform plane z = grade_x x + grade_y y (validation: traction-limited grade, SPEC check 4)."""
+
+    grade_x: jax.Array | float = 0.0
+    grade_y: jax.Array | float = 0.0
+
+    def height_and_gradient(self, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
+        x, y = xy[..., 0], xy[..., 1]
+        z = self.grade_x * x + self.grade_y * y
+        g = jnp.stack([jnp.broadcast_to(self.grade_x, z.shape), jnp.broadcast_to(self.grade_y, z.shape)], -1)
+        return z, g.astype(z.dtype)
+
 
 def check_pit_parameters(depth_m: float, b_m: float, a_m: float | None = None, rim_fillet: float = 0.0):
     """Raise ``ValueError`` naming the parameter when a pit is physically impossible."""
@@ -74,6 +92,13 @@ def _profile(pit: PitShape, s: jax.Array) -> tuple[jax.Array, jax.Array]:
     return z, dz
 
 
+def height_and_gradient(pit: PitShape, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Height and gradient together (one evaluation of the profile, for the contact hot path)."""
+    z, dz_ds = _profile(pit, elliptic_radius_sq(pit, xy) - 1.0)
+    x, y = xy[..., 0], xy[..., 1]
+    return z, jnp.stack([dz_ds * 2.0 * x / pit.a_m**2, dz_ds * 2.0 * y / pit.b_m**2], axis=-1)
+
+
 def height(pit: PitShape, xy: jax.Array) -> jax.Array:
     """Surface height, Eq. (1): z = d (rho^2 - 1) inside the rim, 0 outside (m)."""
     z, _ = _profile(pit, elliptic_radius_sq(pit, xy) - 1.0)
@@ -82,9 +107,7 @@ def height(pit: PitShape, xy: jax.Array) -> jax.Array:
 
 def gradient(pit: PitShape, xy: jax.Array) -> jax.Array:
     """Analytic surface gradient (dz/dx, dz/dy), shape ``xy.shape``; its norm is Eq. (2)."""
-    _, dz_ds = _profile(pit, elliptic_radius_sq(pit, xy) - 1.0)
-    x, y = xy[..., 0], xy[..., 1]
-    return jnp.stack([dz_ds * 2.0 * x / pit.a_m**2, dz_ds * 2.0 * y / pit.b_m**2], axis=-1)
+    return height_and_gradient(pit, xy)[1]
 
 
 def normal(pit: PitShape, xy: jax.Array) -> jax.Array:

@@ -1,0 +1,272 @@
+"""Wheel-terrain contact (Fig. 4) with wet-clay terramechanics (SPEC section 3, "Mud, not just friction").
+
+Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
+
+1. terrain query at the disc centre, then at the contact point: height, normal (Eqs. 1-2);
+2. local ground frame from the normal and the axle: longitudinal t = axle x n, lateral l = n x t;
+3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
+   slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
+4. normal force: Bekker pressure-sinkage of a rigid wheel on the soil below the (dug) rut, plus damping,
+   never pulling; or, with the mud model off, an equivalent linear stiffness;
+5. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle);
+6. motion resistance: Bekker compaction resistance of the total sinkage (rigid ground: rolling
+   resistance), opposing the travel direction;
+7. slip-sinkage: the rut under a slipping wheel deepens towards Lyasko's z0 (1 + i)/(1 - 0.5 i).
+
+mu_eff per slice is the area-weighted mean adhesion of the cells under its patch (a square of the slice
+width times the nominal patch length), sampled once per control step by the caller.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.tables import DRUM, REAR_WHEEL
+from mudpit.terrain.pit import InclinedPlane, PitShape
+from mudpit.vehicle.params import G, VehicleParams
+
+
+@dataclass(frozen=True)
+class ContactLayout:
+    """Static description of the contact slices (NumPy, one row per slice)."""
+
+    body: np.ndarray  # (E,) 0 front body, 1 rear body
+    wheel: np.ndarray  # (E,) 0 drum, 1 rear left, 2 rear right
+    centre_joint: np.ndarray  # (E, 3) slice centre in the joint frame (m)
+    radius: np.ndarray  # (E,) m
+    slice_width: np.ndarray  # (E,) m
+    wheel_width: np.ndarray  # (E,) m, the whole drum or tyre (Bekker's k_c / b)
+    patch_length: np.ndarray  # (E,) m
+    static_load: np.ndarray  # (E,) N, share of the static axle load (for damping)
+
+
+@functools.cache
+def contact_layout(params: VehicleParams) -> ContactLayout:
+    nd, nt = params.drum_slices, params.tyre_slices
+    drum_y = (np.arange(nd) + 0.5) / nd * DRUM.width_m - 0.5 * DRUM.width_m
+    tyre_y = (np.arange(nt) + 0.5) / nt * REAR_WHEEL.width_m - 0.5 * REAR_WHEEL.width_m
+    dc = params.drum_centre
+    rc = params.rear_wheel_centres
+    lateral = lambda y: np.array([0.0, y, 0.0])  # noqa: E731
+    centres = [dc + lateral(y) for y in drum_y]
+    centres += [rc[0] + lateral(y) for y in tyre_y] + [rc[1] + lateral(y) for y in tyre_y]
+    front_load, rear_load = static_axle_loads(params)
+    return ContactLayout(
+        body=np.array([0] * nd + [1] * (2 * nt)),
+        wheel=np.array([0] * nd + [1] * nt + [2] * nt),
+        centre_joint=np.array(centres),
+        radius=np.array([DRUM.radius_m] * nd + [REAR_WHEEL.radius_m] * (2 * nt)),
+        slice_width=np.array([DRUM.width_m / nd] * nd + [REAR_WHEEL.width_m / nt] * (2 * nt)),
+        wheel_width=np.array([DRUM.width_m] * nd + [REAR_WHEEL.width_m] * (2 * nt)),
+        patch_length=np.array([params.drum_patch_length_m] * nd + [params.tyre_patch_length_m] * (2 * nt)),
+        static_load=np.array([front_load / nd] * nd + [0.5 * rear_load / nt] * (2 * nt)),
+    )
+
+
+def static_axle_loads(params: VehicleParams) -> tuple[float, float]:
+    """Moment balance of both bodies about the rear axle on flat ground: (drum load, rear-axle load), N."""
+    mf, cf, _ = params.front_body
+    mr, cr, _ = params.rear_body
+    x_rear = params.rear_wheel_centres[0, 0]
+    wheelbase = params.drum_centre[0] - x_rear
+    front = G * (mf * (cf[0] - x_rear) + mr * (cr[0] - x_rear)) / wheelbase
+    return float(front), float(G * (mf + mr) - front)
+
+
+def static_power(z, exponent: float):
+    """z ** exponent with the exponent known at trace time (z >= 0); the soil's n = 0.5 gives the
+    exponents 1 and 1.5, which are done without a transcendental ``pow``."""
+    if exponent == 1.0:
+        return z
+    if exponent == 1.5:
+        return z * jnp.sqrt(z)
+    if exponent == 0.5:
+        return jnp.sqrt(z)
+    return z**exponent
+
+
+def lyasko_slip_sinkage_factor(slip):
+    """Lyasko (2010): z(i)/z0 = (1 + i)/(1 - 0.5 i) for slip i in [0, 1]."""
+    i = jnp.clip(slip, 0.0, 1.0)
+    return (1.0 + i) / (1.0 - 0.5 * i)
+
+
+def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width, radius):
+    """Load carried by a rigid-wheel slice at soil sinkage z (Bekker):
+    W = (3 - n)/3 * b (k_c/b_w + k_phi) sqrt(D) z^(n + 1/2)."""
+    s = params.soil
+    k = s.k_c / wheel_width + s.k_phi
+    z = jnp.maximum(sinkage, 0.0)
+    return (3.0 - s.n) / 3.0 * slice_width * k * np.sqrt(2.0 * radius) * static_power(z, s.n + 0.5)
+
+
+def bekker_compaction_resistance(params: VehicleParams, sinkage, slice_width, wheel_width):
+    """Compaction resistance of a slice at total sinkage z (Bekker):
+    R_c = b (k_c/b_w + k_phi) z^(n+1)/(n+1)."""
+    s = params.soil
+    k = s.k_c / wheel_width + s.k_phi
+    z = jnp.maximum(sinkage, 0.0)
+    return slice_width * k * static_power(z, s.n + 1.0) / (s.n + 1.0)
+
+
+def soil_stiffness_at_static_load(params: VehicleParams, layout: ContactLayout) -> np.ndarray:
+    """Secant stiffness W/z0 of each slice at its static load (for choosing damping), N/m."""
+    s = params.soil
+    k = s.k_c / layout.wheel_width + s.k_phi
+    coeff = (3.0 - s.n) / 3.0 * layout.slice_width * k * np.sqrt(2.0 * layout.radius)
+    z0 = (layout.static_load / coeff) ** (1.0 / (s.n + 0.5))
+    return layout.static_load / z0
+
+
+def dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def cross3(a, b):
+    return jnp.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def unit3(a, floor=1e-9):
+    return a / jnp.maximum(jnp.sqrt(dot3(a, a)), floor)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ContactOutput:
+    """Per-slice contact results of one sub-step (world frame, component-first: vectors are (3, E))."""
+
+    force: jax.Array  # (3, E) total ground force on the body, at ``point``
+    point: jax.Array  # (3, E) contact point
+    spin_torque: jax.Array  # (E,) torque about the axle from the tangential force (forward positive)
+    spin_stiffness: jax.Array  # (E,) -d(spin_torque)/d(omega) >= 0, for the implicit spin update
+    normal_force: jax.Array  # (E,)
+    tangential_force: jax.Array  # (2, E) longitudinal, lateral
+    slip: jax.Array  # (E,) longitudinal slip ratio (omega R - v_x)/v_ref, traction positive
+    slip_angle_tan: jax.Array  # (E,) tan of the slip angle, v_y / max(|v_x|, v_eps)
+    sinkage: jax.Array  # (E,) depth of the lowest point below the original surface (m)
+    dig_target: jax.Array  # (E,) slip-sinkage rut depth the slice is digging towards (m)
+    dig_rate: jax.Array  # (E,) 1/s, speed of approach to dig_target
+    in_contact: jax.Array  # (E,) bool
+
+
+def contact_forces(
+    params: VehicleParams,
+    surface: PitShape | InclinedPlane,
+    centre: jax.Array,
+    axle: jax.Array,
+    velocity: jax.Array,
+    omega: jax.Array,
+    spin: jax.Array,
+    mu: jax.Array,
+    dig: jax.Array,
+) -> ContactOutput:
+    """Forces of every slice.
+
+    Vectors are component-first, shape (3, E) (x, y, z rows): vmapped over machines every operation is
+    then a contiguous elementwise one, about three times faster than (E, 3) rows of 3-vectors.
+
+    centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
+    and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
+    positive); mu: mu_eff per slice; dig: rut depth under each slice (m).
+    """
+    layout = contact_layout(params)
+    radius = jnp.asarray(layout.radius, centre.dtype)
+
+    def ground_frame(x, y):
+        z, g = surface.height_and_gradient(jnp.stack([x, y], axis=-1))
+        n = jnp.stack([-g[..., 0], -g[..., 1], jnp.ones_like(z)])
+        return z, n / jnp.sqrt(dot3(n, n))
+
+    def lowest_point(n):
+        down = -unit3(n - dot3(n, axle) * axle)
+        return centre + radius * down
+
+    _, n = ground_frame(centre[0], centre[1])
+    q = lowest_point(n)
+    z_q, n = ground_frame(q[0], q[1])  # re-query where the disc actually touches
+    p = lowest_point(n)
+    # Ground under p: the tangent plane at q (first order in the small shift from q to p).
+    ground_z = z_q - (n[0] * (p[0] - q[0]) + n[1] * (p[1] - q[1])) / n[2]
+    depth = (ground_z - p[2]) * n[2]  # penetration along the normal
+    in_contact = depth > 0.0
+
+    t = unit3(cross3(axle, n))
+    lat = cross3(n, t)
+    v = velocity + cross3(omega, p - centre)
+    v_n, v_x, v_y = dot3(v, n), dot3(v, t), dot3(v, lat)
+
+    # Normal force (never pulling).
+    static = layout.static_load
+    if params.mud:
+        soil_sink = depth - dig
+        f_elastic = bekker_normal_force(
+            params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius
+        )
+        k_eff = soil_stiffness_at_static_load(params, layout)
+        zeta = params.soil.damping_ratio
+    else:
+        soil_sink = depth
+        k_eff = np.where(
+            layout.wheel == 0,
+            params.rigid.drum_stiffness_npm / params.drum_slices,
+            params.rigid.tyre_stiffness_npm / params.tyre_slices,
+        )
+        f_elastic = k_eff * jnp.maximum(depth, 0.0)
+        zeta = params.rigid.damping_ratio
+    c_n = jnp.asarray(2.0 * zeta * np.sqrt(k_eff * static / G), centre.dtype)
+    f_n = jnp.where(soil_sink > 0.0, jnp.maximum(f_elastic - c_n * v_n, 0.0), 0.0)
+
+    # Tangential force: saturating in the combined slip, inside the friction circle mu F_n.
+    tr = params.traction
+    roll = spin * radius
+    v_ref = jnp.maximum(jnp.maximum(jnp.abs(v_x), jnp.abs(roll)), tr.v_eps_mps)
+    s_x = (v_x - roll) / v_ref
+    s_y = v_y / v_ref
+    s = jnp.sqrt(s_x**2 + s_y**2 + 1e-12)
+    e_s = jnp.exp(-s / tr.slip_scale)
+    g_s = 1.0 - e_s
+    limit = mu * f_n
+    f_x = -limit * g_s * s_x / s
+    f_y = -limit * g_s * s_y / s
+    cos2 = s_x**2 / s**2
+    dfx_dsx = -limit * (e_s / tr.slip_scale * cos2 + g_s / s * (1.0 - cos2))
+    spin_torque = -f_x * radius
+    spin_stiffness = -(radius**2) * dfx_dsx / v_ref
+
+    # Motion resistance, opposing travel (sign regularised over +-5 cm/s).
+    if params.mud:
+        resistance = bekker_compaction_resistance(
+            params, jnp.maximum(depth, 0.0), layout.slice_width, layout.wheel_width
+        )
+        resistance = jnp.where(in_contact, resistance, 0.0)
+    else:
+        resistance = params.rigid.rolling_resistance * f_n
+    f_long = f_x - resistance * v_x / jnp.sqrt(v_x**2 + 0.05**2)
+
+    force = f_n * n + f_long * t + f_y * lat
+    slip = -s_x
+    if params.mud:
+        dig_target = jnp.maximum(soil_sink, 0.0) * (lyasko_slip_sinkage_factor(jnp.abs(slip)) - 1.0)
+        dig_rate = jnp.maximum(jnp.abs(roll), jnp.abs(v_x)) / params.soil.dig_length_m
+    else:
+        dig_target = jnp.zeros_like(depth)
+        dig_rate = jnp.zeros_like(depth)
+    return ContactOutput(
+        force=force,
+        point=p,
+        spin_torque=spin_torque,
+        spin_stiffness=spin_stiffness,
+        normal_force=f_n,
+        tangential_force=jnp.stack([f_x, f_y]),
+        slip=slip,
+        slip_angle_tan=v_y / jnp.maximum(jnp.abs(v_x), tr.v_eps_mps),
+        sinkage=jnp.maximum(depth, 0.0),
+        dig_target=dig_target,
+        dig_rate=dig_rate,
+        in_contact=in_contact,
+    )

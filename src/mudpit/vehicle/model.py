@@ -1,0 +1,471 @@
+"""The roller simulator: state pytree, ``init_state``, ``settle`` and the jittable ``step``.
+
+``step(state, command, terrain, params)`` advances one control step (``params.control_dt_s``, 0.1 s) with
+``params.substeps`` physics sub-steps inside a ``lax.scan``, and returns the new state and the sensor
+record. Every function is pure; ``jax.vmap`` over ``state``, ``command`` and ``terrain`` runs thousands of
+machines (the adhesion bank ``terrain.field.sat`` is shared, only its ``index`` is batched).
+
+Integration per sub-step: forces from the state; wheel spins by a linearly-implicit Euler step (the
+slip law and the speed loops are stiff); line pressures linearly-implicit (hydraulics); the body
+generalised speeds by semi-implicit (symplectic) Euler; positions from the new speeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.terrain.adhesion import AdhesionField, patch_mean
+from mudpit.terrain.pit import InclinedPlane, PitShape
+from mudpit.vehicle import hydraulics
+from mudpit.vehicle.contact import contact_forces, contact_layout, cross3
+from mudpit.vehicle.multibody import (
+    generalised_accelerations,
+    quat_from_yaw_pitch_roll,
+    quat_integrate,
+    quat_to_matrix,
+    rear_orientation,
+    rear_twist_map,
+)
+from mudpit.vehicle.params import G, VehicleParams
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Terrain:
+    """What the simulator needs of one scenario: the ground surface (a pit, or a plane for validation)
+    and its adhesion field."""
+
+    surface: PitShape | InclinedPlane
+    field: AdhesionField
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Command:
+    """Low-level commands: steering-wheel angle (deg, +left) and drum-centre speed (m/s, +forward)."""
+
+    steering_wheel_deg: jax.Array
+    speed_mps: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class VehicleState:
+    pos: jax.Array  # (3,) front-body CG, world (m)
+    quat: jax.Array  # (4,) front-body orientation, body to world (w, x, y, z)
+    vel: jax.Array  # (3,) front-body CG velocity, world (m/s)
+    omega: jax.Array  # (3,) front-body angular velocity, world (rad/s)
+    delta: jax.Array  # () articulation angle (rad, + front turned left)
+    psi: jax.Array  # () oscillation (roll) joint angle (rad)
+    delta_rate: jax.Array
+    psi_rate: jax.Array
+    spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
+    dig: jax.Array  # (E,) slip-sinkage rut depth under each contact slice (m)
+    spool: jax.Array  # () valve spool position in [-1, 1]
+    p_a: jax.Array  # () line A pressure (Pa)
+    p_b: jax.Array  # () line B pressure (Pa)
+    time: jax.Array  # () s
+    nonfinite: jax.Array  # () bool: a sub-step produced NaN/Inf; the state was held at its last finite value
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Sensors:
+    """The sensor record of one control step (end-of-step values; forces of the last sub-step)."""
+
+    drum_pos: jax.Array  # (3,) drum centre, world
+    drum_velocity_body: jax.Array  # (2,) v_x1, v_y1: drum-centre velocity in the front-frame axes
+    yaw: jax.Array  # front-frame heading (rad, from +x)
+    yaw_rate: jax.Array  # omega_z1 (rad/s)
+    pitch: jax.Array  # front frame, nose up + (rad)
+    roll: jax.Array  # front frame, right side down + (rad)
+    rear_pitch: jax.Array
+    rear_roll: jax.Array
+    articulation: jax.Array  # delta (rad)
+    oscillation: jax.Array  # psi (rad)
+    mu_eff: jax.Array  # area-weighted adhesion under the drum's contact patch
+    slope: jax.Array  # g_c at the drum centre
+    drum_depth_below_rim: jax.Array  # -z of the terrain under the drum centre (0 outside the pit)
+    drum_sinkage: jax.Array  # mean soil sinkage of the loaded drum slices (m)
+    wheel_slip: jax.Array  # (3,) longitudinal slip of drum, rear left, rear right (contact-weighted)
+    wheel_slip_angle: jax.Array  # (3,) rad
+    normal_force: jax.Array  # (3,) N per wheel
+    tangential_force: jax.Array  # (3, 2) N per wheel (longitudinal, lateral)
+    spin: jax.Array  # (3,) rad/s
+    pressures: jax.Array  # (2,) line A, line B (Pa)
+    nonfinite: jax.Array  # bool
+
+
+@functools.cache
+def _joint_frame_offsets(params: VehicleParams):
+    """Static vectors in body coordinates (NumPy): CGs, the joint and the slice centres."""
+    _, cg_f, _ = params.front_body
+    _, cg_r, _ = params.rear_body
+    layout = contact_layout(params)
+    joint = params.joint
+    front_rows = layout.body == 0
+    slices = np.where(front_rows[:, None], layout.centre_joint - cg_f, layout.centre_joint - cg_r)
+    return {
+        "joint_in_front": joint - cg_f,
+        "joint_in_rear": joint - cg_r,
+        "slices": slices,
+        "front_rows": front_rows,
+        "drum_centre_in_front": params.drum_centre - cg_f,
+        "cg_f": cg_f,
+        "cg_r": cg_r,
+    }
+
+
+def _kinematics(params: VehicleParams, s: VehicleState):
+    off = _joint_frame_offsets(params)
+    r_f = quat_to_matrix(s.quat)
+    r_r = rear_orientation(r_f, s.delta, s.psi)
+    r1 = r_f @ off["joint_in_front"]
+    joint = s.pos + r1
+    r2 = -(r_r @ off["joint_in_rear"])
+    pos_r = joint + r2
+    return r_f, r_r, r1, r2, pos_r
+
+
+def _rotate(r, local):
+    """R @ local for constant body-frame vectors ``local`` (3, E), component-first."""
+    return r[:, 0, None] * local[0] + r[:, 1, None] * local[1] + r[:, 2, None] * local[2]
+
+
+def _slices_world(params: VehicleParams, s: VehicleState, r_f, r_r, pos_r, omega_r, vel_r):
+    """Centres, axles, carrying-body velocities and angular velocities of every slice, (3, E) each.
+
+    Slices are ordered drum first (front body), then the rear wheels (rear body)."""
+    off = _joint_frame_offsets(params)
+    front = off["front_rows"]
+    local = off["slices"].T
+    arm_f = _rotate(r_f, local[:, front])
+    arm_r = _rotate(r_r, local[:, ~front])
+    centre = jnp.concatenate([s.pos[:, None] + arm_f, pos_r[:, None] + arm_r], axis=1)
+    nf, nr = int(front.sum()), int((~front).sum())
+    axle = jnp.concatenate(
+        [jnp.broadcast_to(r_f[:, 1, None], (3, nf)), jnp.broadcast_to(r_r[:, 1, None], (3, nr))], 1
+    )
+    omega = jnp.concatenate(
+        [jnp.broadcast_to(s.omega[:, None], (3, nf)), jnp.broadcast_to(omega_r[:, None], (3, nr))], 1
+    )
+    vel = jnp.concatenate(
+        [s.vel[:, None] + cross3(omega[:, :nf], arm_f), vel_r[:, None] + cross3(omega[:, nf:], arm_r)], axis=1
+    )
+    return centre, axle, vel, omega
+
+
+def sample_adhesion(params: VehicleParams, s: VehicleState, terrain: Terrain):
+    """mu_eff of each contact slice: area-weighted mean over its patch, at the slice's ground point."""
+    r_f, r_r, _, _, pos_r = _kinematics(params, s)
+    zero = jnp.zeros(3)
+    centre, _, _, _ = _slices_world(params, s, r_f, r_r, pos_r, zero, zero)
+    layout = contact_layout(params)
+    half = 0.5 * np.sqrt(layout.slice_width * layout.patch_length)  # equal-area square
+    half_xy = jnp.asarray(np.stack([half, half], -1), s.pos.dtype)
+    return patch_mean(terrain.field, centre[:2].T, half_xy)
+
+
+def _wheel_speed_refs(params: VehicleParams, speed, delta):
+    """Speed references (rad/s) of drum, rear left, rear right for a commanded drum-centre speed.
+
+    Articulated-vehicle kinematics: drum centre radius R_f = (L_r + L_f cos d)/sin d, rear axle centre
+    R_r = (L_f + L_r cos d)/sin d; the rear wheels at R_r -+ track/2.
+    """
+    lf, lr = params.drum_centre[0], -params.rear_wheel_centres[0, 0]
+    half = params.rear_wheel_centres[0, 1]
+    rd = float(contact_layout(params).radius[0])
+    rw = float(contact_layout(params).radius[-1])
+    if params.drive.kinematic_speed_split:
+        cd = jnp.cos(delta)
+        rear_ratio = (lf + lr * cd) / (lr + lf * cd)  # v_rear_axle / v_drum
+        # curvature of the rear axle path, 1/R_r = sin d / (L_f + L_r cos d), signed (+ left)
+        kappa = jnp.sin(delta) / (lf + lr * cd)
+        v_rear = speed * rear_ratio
+        left = v_rear * (1.0 - kappa * half)
+        right = v_rear * (1.0 + kappa * half)
+    else:
+        left = right = speed
+    return jnp.stack([speed / rd, left / rw, right / rw])
+
+
+def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleState):
+    dt = params.physics_dt_s
+    layout = contact_layout(params)
+    m_f, _, i_f = params.front_body
+    m_r, _, i_r = params.rear_body
+    r_f, r_r, r1, r2, pos_r = _kinematics(params, s)
+    u = jnp.concatenate([s.vel, s.omega, s.delta_rate[None], s.psi_rate[None]])
+    b_r = rear_twist_map(r_f, r_r, r1, r2)
+    twist_r = b_r @ u
+    vel_r, omega_r = twist_r[:3], twist_r[3:]
+
+    centre, axle, vel_slices, omega_slices = _slices_world(params, s, r_f, r_r, pos_r, omega_r, vel_r)
+    wheel = layout.wheel
+    spin_slices = s.spin[jnp.asarray(wheel)]
+    c = contact_forces(params, surface, centre, axle, vel_slices, omega_slices, spin_slices, mu, s.dig)
+
+    # Wrenches on the bodies about their CGs.
+    nf = params.drum_slices
+    f_front, f_rear = c.force[:, :nf], c.force[:, nf:]
+    gravity = jnp.array([0.0, 0.0, -G])
+    wrench_f = (
+        m_f * gravity + f_front.sum(1),
+        cross3(c.point[:, :nf] - s.pos[:, None], f_front).sum(1),
+    )
+    wrench_r = (
+        m_r * gravity + f_rear.sum(1),
+        cross3(c.point[:, nf:] - pos_r[:, None], f_rear).sum(1),
+    )
+
+    # Joint torques: hydraulic steering, articulation stops, oscillation stops.
+    sp, op = params.steering, params.oscillation
+    tau_hyd = hydraulics.articulation_torque(sp, s.delta, s.p_a, s.p_b)
+    over = jnp.abs(s.delta) - sp.articulation_limit_rad
+    tau_stop = jnp.where(
+        over > 0.0,
+        -jnp.sign(s.delta) * sp.stop_stiffness_nm_per_rad * over - sp.stop_damping_nms_per_rad * s.delta_rate,
+        0.0,
+    )
+    q_delta = tau_hyd + tau_stop - sp.joint_damping_nms_per_rad * s.delta_rate
+    over_psi = jnp.abs(s.psi) - op.limit_rad
+    q_psi = (
+        jnp.where(
+            over_psi > 0.0,
+            -jnp.sign(s.psi) * op.stop_stiffness_nm_per_rad * over_psi
+            - op.stop_damping_nms_per_rad * s.psi_rate,
+            0.0,
+        )
+        - op.damping_nms_per_rad * s.psi_rate
+    )
+
+    du, _ = generalised_accelerations(
+        m_f,
+        jnp.asarray(i_f),
+        m_r,
+        jnp.asarray(i_r),
+        r_f,
+        r_r,
+        r1,
+        r2,
+        u,
+        wrench_f,
+        wrench_r,
+        jnp.stack([q_delta, q_psi]),
+    )
+    u_new = u + dt * du
+
+    # Wheel spins: drive speed loops + contact torque, linearly-implicit.
+    dp = params.drive
+    ref = _wheel_speed_refs(params, command.speed_mps, s.delta)
+    gain = jnp.array([dp.drum_gain_nm_per_radps, dp.wheel_gain_nm_per_radps, dp.wheel_gain_nm_per_radps])
+    t_max = jnp.array([dp.drum_torque_max_nm, dp.wheel_torque_max_nm, dp.wheel_torque_max_nm])
+    inertia = jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia])
+    t_drive_raw = gain * (ref - s.spin)
+    t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
+    loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
+    t_contact = per_wheel_sum(params, c.spin_torque)
+    k_contact = per_wheel_sum(params, c.spin_stiffness)
+    spin = s.spin + dt * (t_drive + t_contact) / (inertia + dt * (loop_gain + k_contact))
+
+    # Slip-sinkage ruts: exact exponential approach to the Lyasko target.
+    dig = c.dig_target + (s.dig - c.dig_target) * jnp.exp(-dt * c.dig_rate)
+
+    spool, p_a, p_b = hydraulics.hydraulics_step(
+        sp,
+        dt,
+        s.delta,
+        s.delta_rate,
+        s.spool,
+        s.p_a,
+        s.p_b,
+        hydraulics.articulation_reference(sp, command.steering_wheel_deg),
+    )
+
+    new = VehicleState(
+        pos=s.pos + dt * u_new[:3],
+        quat=quat_integrate(s.quat, u_new[3:6], dt),
+        vel=u_new[:3],
+        omega=u_new[3:6],
+        delta=s.delta + dt * u_new[6],
+        psi=s.psi + dt * u_new[7],
+        delta_rate=u_new[6],
+        psi_rate=u_new[7],
+        spin=spin,
+        dig=dig,
+        spool=spool,
+        p_a=p_a,
+        p_b=p_b,
+        time=s.time + dt,
+        nonfinite=s.nonfinite,
+    )
+    return new, c
+
+
+def _replace(s: VehicleState, **kw) -> VehicleState:
+    return dataclasses.replace(s, **kw)
+
+
+def per_wheel_sum(params: VehicleParams, values):
+    """Sum slice values (..., E) into (..., 3): drum, rear left, rear right (slices are contiguous)."""
+    nd, nt = params.drum_slices, params.tyre_slices
+    return jnp.stack(
+        [values[..., :nd].sum(-1), values[..., nd : nd + nt].sum(-1), values[..., nd + nt :].sum(-1)], -1
+    )
+
+
+def _per_wheel_mean(params: VehicleParams, values, weights):
+    return per_wheel_sum(params, values * weights) / jnp.maximum(per_wheel_sum(params, weights), 1e-9)
+
+
+def sensors(params: VehicleParams, s: VehicleState, c, mu, terrain: Terrain) -> Sensors:
+    layout = contact_layout(params)
+    off = _joint_frame_offsets(params)
+    r_f, r_r, _, _, _ = _kinematics(params, s)
+    drum = s.pos + r_f @ off["drum_centre_in_front"]
+    v_drum = s.vel + jnp.cross(s.omega, drum - s.pos)
+    fn = c.normal_force
+    loaded = jnp.maximum(fn, 1e-6)
+    drum_rows = jnp.asarray(layout.wheel == 0)
+    area = jnp.asarray(layout.slice_width * layout.patch_length)
+    contact_area = jnp.where(c.in_contact, area, 0.0)
+    drum_area = jnp.sum(jnp.where(drum_rows, contact_area, 0.0))
+    mu_drum = jnp.where(
+        drum_area > 0.0,
+        jnp.sum(jnp.where(drum_rows, mu * contact_area, 0.0)) / jnp.maximum(drum_area, 1e-9),
+        jnp.sum(jnp.where(drum_rows, mu, 0.0)) / params.drum_slices,  # airborne drum: patch under it
+    )
+    z_ground, grad = terrain.surface.height_and_gradient(drum[:2])
+    sink_drum = jnp.sum(jnp.where(drum_rows, c.sinkage * fn, 0.0)) / jnp.maximum(
+        jnp.sum(jnp.where(drum_rows, fn, 0.0)), 1e-6
+    )
+    return Sensors(
+        drum_pos=drum,
+        drum_velocity_body=jnp.stack([v_drum @ r_f[:, 0], v_drum @ r_f[:, 1]]),
+        yaw=jnp.arctan2(r_f[1, 0], r_f[0, 0]),
+        yaw_rate=s.omega[2],
+        pitch=jnp.arcsin(jnp.clip(r_f[2, 0], -1.0, 1.0)),
+        roll=jnp.arctan2(r_f[2, 1], r_f[2, 2]),
+        rear_pitch=jnp.arcsin(jnp.clip(r_r[2, 0], -1.0, 1.0)),
+        rear_roll=jnp.arctan2(r_r[2, 1], r_r[2, 2]),
+        articulation=s.delta,
+        oscillation=s.psi,
+        mu_eff=mu_drum,
+        slope=jnp.linalg.norm(grad),
+        drum_depth_below_rim=-z_ground,
+        drum_sinkage=sink_drum,
+        wheel_slip=_per_wheel_mean(params, c.slip, loaded),
+        wheel_slip_angle=jnp.arctan(_per_wheel_mean(params, c.slip_angle_tan, loaded)),
+        normal_force=per_wheel_sum(params, fn),
+        tangential_force=per_wheel_sum(params, c.tangential_force).T,
+        spin=s.spin,
+        pressures=jnp.stack([s.p_a, s.p_b]),
+        nonfinite=s.nonfinite,
+    )
+
+
+def step(state: VehicleState, command: Command, terrain: Terrain, params: VehicleParams):
+    """One control step: ``params.substeps`` physics sub-steps; returns (state, Sensors).
+
+    A NaN/Inf command or a sub-step that turns the state non-finite sets ``state.nonfinite`` and holds
+    the last finite state, so nothing non-finite ever propagates.
+    """
+    bad_command = ~(jnp.isfinite(command.steering_wheel_deg) & jnp.isfinite(command.speed_mps))
+    safe = Command(
+        steering_wheel_deg=jnp.where(bad_command, 0.0, command.steering_wheel_deg),
+        speed_mps=jnp.where(bad_command, 0.0, command.speed_mps),
+    )
+    start = _replace(state, nonfinite=state.nonfinite | bad_command)
+    mu = sample_adhesion(params, start, terrain)
+
+    def body(s, _):
+        return _substep(params, terrain.surface, mu, safe, s)[0], None
+
+    state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
+    state, c = _substep(params, terrain.surface, mu, safe, state)
+    # Checked once per control step: a step that went non-finite anywhere is discarded whole.
+    finite = jnp.all(
+        jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
+    )
+    state = jax.tree.map(lambda new, old: jnp.where(finite, new, old), state, start)
+    state = _replace(state, nonfinite=start.nonfinite | ~finite)
+    c = jax.tree.map(lambda x: jnp.where(finite, x, jnp.zeros_like(x)), c)
+    return state, sensors(params, state, c, mu, terrain)
+
+
+def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> VehicleState:
+    """The machine placed (not yet settled) with its drum centre over ``drum_xy``, heading ``heading_rad``
+    (front-frame x axis, from +x), pitched to the chord between the drum and rear-axle ground heights,
+    each wheel sunk to its nominal static sinkage."""
+    layout = contact_layout(params)
+    off = _joint_frame_offsets(params)
+    drum_xy = jnp.asarray(drum_xy, jnp.float32)
+    fwd = jnp.array([jnp.cos(heading_rad), jnp.sin(heading_rad)])
+    wheelbase = float(params.drum_centre[0] - params.rear_wheel_centres[0, 0])
+    rear_xy = drum_xy - wheelbase * fwd
+    z_drum, _ = surface.height_and_gradient(drum_xy)
+    z_rear, _ = surface.height_and_gradient(rear_xy)
+    pitch = -jnp.arctan2(z_drum - z_rear, wheelbase)  # nose up is negative about +y
+    quat = quat_from_yaw_pitch_roll(jnp.asarray(heading_rad, jnp.float32), pitch, 0.0)
+    r_f = quat_to_matrix(quat)
+    sink = 0.05 if params.mud else 0.005
+    drum_world = jnp.concatenate([drum_xy, (z_drum + float(layout.radius[0]) - sink)[None]])
+    pos = drum_world - r_f @ jnp.asarray(off["drum_centre_in_front"], jnp.float32)
+    zero = jnp.float32(0.0)
+    return VehicleState(
+        pos=pos,
+        quat=quat,
+        vel=jnp.zeros(3),
+        omega=jnp.zeros(3),
+        delta=zero,
+        psi=zero,
+        delta_rate=zero,
+        psi_rate=zero,
+        spin=jnp.zeros(3),
+        dig=jnp.zeros(layout.wheel.size),
+        spool=zero,
+        # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.
+        p_a=jnp.float32(0.5 * params.steering.supply_pressure_pa),
+        p_b=jnp.float32(0.5 * params.steering.supply_pressure_pa),
+        time=zero,
+        nonfinite=jnp.bool_(False),
+    )
+
+
+def settle(state: VehicleState, terrain: Terrain, params: VehicleParams, seconds: float = 3.0):
+    """Let the machine come to rest under zero commands (the MDP's "settled, at rest" start)."""
+    zero = Command(jnp.float32(0.0), jnp.float32(0.0))
+    n = round(seconds / params.control_dt_s)
+
+    def body(s, _):
+        s, _ = step(s, zero, terrain, params)
+        return s, None
+
+    state, _ = jax.lax.scan(body, state, None, length=n)
+    return _replace(state, time=jnp.float32(0.0))
+
+
+@functools.partial(jax.jit, static_argnames=("params", "settle_seconds"))
+def init_state(
+    terrain: Terrain,
+    params: VehicleParams,
+    drum_xy=(0.0, 0.0),
+    heading_rad=np.pi / 2,
+    settle_seconds: float = 3.0,
+) -> VehicleState:
+    """A settled machine at rest: drum over ``drum_xy`` (default: the pit-bottom centre), heading +y."""
+    return settle(
+        initial_pose_state(params, terrain.surface, drum_xy, heading_rad), terrain, params, settle_seconds
+    )
+
+
+def bank_terrain(bank, index) -> Terrain:
+    """Scenario ``index`` of a :class:`~mudpit.terrain.scenarios.ScenarioBank` as simulator terrain;
+    ``index`` may be traced, so ``jax.vmap`` over indices shares the bank's arrays."""
+    return Terrain(surface=bank.pit(index), field=bank.field(index))

@@ -1,0 +1,151 @@
+"""Two-body equations of motion in generalised speeds (Kane's method).
+
+Bodies: F = front frame + drum, R = rear frame + rear wheels. Generalised speeds
+u = (v_F (3), omega_F (3), d(delta)/dt, d(psi)/dt): the front body's CG velocity and angular velocity in
+the world frame, the articulation rate and the oscillation (roll) rate. The rear body's orientation is
+R_R = R_F Rz(-delta) Rx(psi) (yaw joint on the front frame, roll joint along the rear frame's x axis),
+so its twist is linear in u:
+
+    omega_R = omega_F - z_F d(delta) + x_R d(psi)
+    v_R     = v_F + omega_F x r1 + omega_R x r2      (r1 = joint - p_F, r2 = p_R - joint)
+
+and Kane's equations sum_b B_b^T (M_b (B_b du + c_b) + gyro_b - wrench_b) = Q give the 8 x 8 system
+M(q) du = f(q, u). Joint constraints hold exactly by construction (no drift to correct).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+
+def skew(v):
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    o = jnp.zeros_like(x)
+    return jnp.stack([jnp.stack([o, -z, y], -1), jnp.stack([z, o, -x], -1), jnp.stack([-y, x, o], -1)], -2)
+
+
+def quat_to_matrix(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_integrate(q, omega_world, dt):
+    """q <- exp(dt omega/2) q for a world-frame angular velocity (exact rotation, then renormalised)."""
+    angle = jnp.linalg.norm(omega_world) * dt
+    axis = omega_world / jnp.maximum(jnp.linalg.norm(omega_world), 1e-12)
+    half = 0.5 * angle
+    dq = jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
+    w1, v1 = dq[0], dq[1:]
+    w2, v2 = q[0], q[1:]
+    out = jnp.concatenate([(w1 * w2 - v1 @ v2)[None], w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+    return out / jnp.linalg.norm(out)
+
+
+def quat_from_yaw_pitch_roll(yaw, pitch, roll):
+    """Body-to-world quaternion for Rz(yaw) Ry(pitch) Rx(roll); pitch > 0 is nose down (right-handed y)."""
+    cy, sy = jnp.cos(yaw / 2), jnp.sin(yaw / 2)
+    cp, sp = jnp.cos(pitch / 2), jnp.sin(pitch / 2)
+    cr, sr = jnp.cos(roll / 2), jnp.sin(roll / 2)
+    return jnp.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def rot_z(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, i = jnp.zeros_like(a), jnp.ones_like(a)
+    return jnp.array([[c, -s, o], [s, c, o], [o, o, i]])
+
+
+def rot_x(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, i = jnp.zeros_like(a), jnp.ones_like(a)
+    return jnp.array([[i, o, o], [o, c, -s], [o, s, c]])
+
+
+def rear_orientation(r_front, delta, psi):
+    return r_front @ rot_z(-delta) @ rot_x(psi)
+
+
+def rear_twist_map(r_front, r_rear, r1, r2):
+    """B_R (6 x 8): rear twist (v_R, omega_R) = B_R u."""
+    z_f = r_front[:, 2]
+    x_r = r_rear[:, 0]
+    eye, zero3 = jnp.eye(3), jnp.zeros((3, 3))
+    b_v = jnp.concatenate(
+        [eye, -(skew(r1) + skew(r2)), jnp.cross(r2, z_f)[:, None], -jnp.cross(r2, x_r)[:, None]], axis=1
+    )
+    b_w = jnp.concatenate([zero3, eye, -z_f[:, None], x_r[:, None]], axis=1)
+    return jnp.concatenate([b_v, b_w], axis=0)
+
+
+def rear_bias(r_front, r_rear, r1, r2, omega_f, omega_r, delta_rate, psi_rate):
+    """Velocity-product accelerations (c_v, c_w) of the rear body: a_R = B_R du + c."""
+    z_f = r_front[:, 2]
+    x_r = r_rear[:, 0]
+    omega_yoke = omega_f - z_f * delta_rate
+    c_w = -jnp.cross(omega_f, z_f) * delta_rate + jnp.cross(omega_yoke, x_r) * psi_rate
+    c_v = (
+        jnp.cross(omega_f, jnp.cross(omega_f, r1))
+        + jnp.cross(omega_r, jnp.cross(omega_r, r2))
+        + jnp.cross(c_w, r2)
+    )
+    return c_v, c_w
+
+
+def generalised_accelerations(
+    mass_f, inertia_f_body, mass_r, inertia_r_body, r_front, r_rear, r1, r2, u, wrench_f, wrench_r, q_joint
+):
+    """Solve M du = f. ``wrench_b`` = (force at CG, torque about CG) in the world frame; ``q_joint`` the
+    generalised forces on (delta, psi) of the internal joint torques."""
+    omega_f = u[3:6]
+    b_r = rear_twist_map(r_front, r_rear, r1, r2)
+    omega_r = b_r[3:] @ u
+    c_v, c_w = rear_bias(r_front, r_rear, r1, r2, omega_f, omega_r, u[6], u[7])
+    i_f = r_front @ inertia_f_body @ r_front.T
+    i_r = r_rear @ inertia_r_body @ r_rear.T
+
+    m_body_r = jnp.zeros((6, 6)).at[:3, :3].set(mass_r * jnp.eye(3)).at[3:, 3:].set(i_r)
+    m_mat = b_r.T @ m_body_r @ b_r
+    m_mat = m_mat.at[:3, :3].add(mass_f * jnp.eye(3)).at[3:6, 3:6].add(i_f)
+
+    f_front = jnp.concatenate([wrench_f[0], wrench_f[1] - jnp.cross(omega_f, i_f @ omega_f)])
+    f_rear = jnp.concatenate(
+        [wrench_r[0] - mass_r * c_v, wrench_r[1] - jnp.cross(omega_r, i_r @ omega_r) - i_r @ c_w]
+    )
+    rhs = b_r.T @ f_rear
+    rhs = rhs.at[:6].add(f_front).at[6:].add(q_joint)
+    return spd_solve(m_mat, rhs), omega_r
+
+
+def spd_solve(m, b):
+    """Solve M x = b for a small symmetric positive-definite M by an unrolled Cholesky factorisation.
+
+    Written out entry by entry so that, vmapped over thousands of machines, every operation is an
+    elementwise vector operation (a batched LAPACK call on 8 x 8 matrices is several times slower)."""
+    n = m.shape[-1]
+    chol = [[None] * n for _ in range(n)]
+    for j in range(n):
+        d = m[j, j] - sum(chol[j][k] ** 2 for k in range(j))
+        chol[j][j] = jnp.sqrt(d)
+        inv = 1.0 / chol[j][j]
+        for i in range(j + 1, n):
+            chol[i][j] = (m[i, j] - sum(chol[i][k] * chol[j][k] for k in range(j))) * inv
+    y = [None] * n
+    for i in range(n):
+        y[i] = (b[i] - sum(chol[i][k] * y[k] for k in range(i))) / chol[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(chol[k][i] * x[k] for k in range(i + 1, n))) / chol[i][i]
+    return jnp.stack(x)
