@@ -101,6 +101,34 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _int_list(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"batch sizes must be positive integers, got {text!r}")
+    return values
+
+
+def _cmd_bench(args) -> int:
+    import json
+
+    from mudpit.experiments import bench
+
+    results = []
+    for n in args.envs:
+        results.append(bench.simulator_throughput(n, args.steps))
+        if args.env:
+            results.append(bench.environment_throughput(n, args.steps))
+    rows = bench.format_results(results)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        _print_rows("Throughput (one control step = 0.1 s simulated)", rows)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -126,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     cons = sc_sub.add_parser("constraints", parents=[kappa], help="Eq. (4)/(5) boundaries and violations")
     cons.set_defaults(func=_cmd_scenarios_constraints)
+    b = sub.add_parser("bench", help="simulator (and environment) throughput figures")
+    b.add_argument("--envs", type=_int_list, default=[1, 64, 1024], help="batch sizes, e.g. 1,64,1024,4096")
+    b.add_argument("--steps", type=int, default=50, help="timed control steps per batch size")
+    b.add_argument("--env", action="store_true", help="also time the full environment (reward, observation)")
+    b.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    b.set_defaults(func=_cmd_bench)
     return parser
 
 
