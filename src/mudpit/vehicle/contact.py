@@ -152,6 +152,10 @@ class ContactOutput:
     dig_target: jax.Array  # (E,) slip-sinkage rut depth the slice is digging towards (m)
     dig_rate: jax.Array  # (E,) 1/s, speed of approach to dig_target
     in_contact: jax.Array  # (E,) bool
+    # Velocity derivative of the ground force, -dF/dv = sum_k c_k e_k e_k^T over the local frame
+    # e_k = (t, l, n): the body integrator treats these dampings implicitly (stiff friction at v -> 0).
+    frame: jax.Array  # (3 axes, 3 components, E): t, l, n
+    damping: jax.Array  # (3, E): c_t, c_l, c_n >= 0 (N s/m)
 
 
 def contact_forces(
@@ -235,6 +239,7 @@ def contact_forces(
     f_y = -limit * g_s * s_y / s
     cos2 = s_x**2 / s**2
     dfx_dsx = -limit * (e_s / tr.slip_scale * cos2 + g_s / s * (1.0 - cos2))
+    dfy_dsy = -limit * (e_s / tr.slip_scale * (1.0 - cos2) + g_s / s * cos2)
     spin_torque = -f_x * radius
     spin_stiffness = -(radius**2) * dfx_dsx / v_ref
 
@@ -269,4 +274,6 @@ def contact_forces(
         dig_target=dig_target,
         dig_rate=dig_rate,
         in_contact=in_contact,
+        frame=jnp.stack([t, lat, n]),
+        damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref, jnp.where(f_n > 0.0, c_n, 0.0)]),
     )

@@ -25,6 +25,7 @@ from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
 from mudpit.vehicle.contact import contact_forces, contact_layout, cross3
 from mudpit.vehicle.multibody import (
+    contact_damping_matrix,
     generalised_accelerations,
     quat_from_yaw_pitch_roll,
     quat_integrate,
@@ -215,14 +216,8 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
     nf = params.drum_slices
     f_front, f_rear = c.force[:, :nf], c.force[:, nf:]
     gravity = jnp.array([0.0, 0.0, -G])
-    wrench_f = (
-        m_f * gravity + f_front.sum(1),
-        cross3(c.point[:, :nf] - s.pos[:, None], f_front).sum(1),
-    )
-    wrench_r = (
-        m_r * gravity + f_rear.sum(1),
-        cross3(c.point[:, nf:] - pos_r[:, None], f_rear).sum(1),
-    )
+    wrench_f = (m_f * gravity + f_front.sum(1), cross3(c.point[:, :nf] - s.pos[:, None], f_front).sum(1))
+    wrench_r = (m_r * gravity + f_rear.sum(1), cross3(c.point[:, nf:] - pos_r[:, None], f_rear).sum(1))
 
     # Joint torques: hydraulic steering, articulation stops, oscillation stops.
     sp, op = params.steering, params.oscillation
@@ -245,6 +240,8 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         - op.damping_nms_per_rad * s.psi_rate
     )
 
+    arms_f = c.point[:, :nf] - s.pos[:, None]
+    arms_r = c.point[:, nf:] - pos_r[:, None]
     du, _ = generalised_accelerations(
         m_f,
         jnp.asarray(i_f),
@@ -258,6 +255,9 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         wrench_f,
         wrench_r,
         jnp.stack([q_delta, q_psi]),
+        contact_damping_matrix(arms_f, c.frame[..., :nf], c.damping[:, :nf]),
+        contact_damping_matrix(arms_r, c.frame[..., nf:], c.damping[:, nf:]),
+        dt,
     )
     u_new = u + dt * du
 

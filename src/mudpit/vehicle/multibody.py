@@ -104,11 +104,45 @@ def rear_bias(r_front, r_rear, r1, r2, omega_f, omega_r, delta_rate, psi_rate):
     return c_v, c_w
 
 
+def contact_damping_matrix(arms, frame, damping):
+    """6 x 6 body-level damping sum_i sum_k c_ik g_ik g_ik^T, g = (e_k, r_i x e_k), of a body's contacts.
+
+    arms: (3, E) contact points relative to the body CG; frame: (3 axes, 3, E); damping: (3 axes, E).
+    It is -d(wrench)/d(twist) of the contact forces, for the linearly-implicit velocity update."""
+    e = frame  # (k, 3, E)
+    moment = jnp.stack(
+        [
+            arms[1] * e[:, 2] - arms[2] * e[:, 1],
+            arms[2] * e[:, 0] - arms[0] * e[:, 2],
+            arms[0] * e[:, 1] - arms[1] * e[:, 0],
+        ],
+        axis=1,
+    )  # (k, 3, E)
+    g = jnp.concatenate([e, moment], axis=1)  # (k, 6, E)
+    return jnp.einsum("kae,kbe,ke->ab", g, g, damping)
+
+
 def generalised_accelerations(
-    mass_f, inertia_f_body, mass_r, inertia_r_body, r_front, r_rear, r1, r2, u, wrench_f, wrench_r, q_joint
+    mass_f,
+    inertia_f_body,
+    mass_r,
+    inertia_r_body,
+    r_front,
+    r_rear,
+    r1,
+    r2,
+    u,
+    wrench_f,
+    wrench_r,
+    q_joint,
+    damping_f=None,
+    damping_r=None,
+    dt=0.0,
 ):
-    """Solve M du = f. ``wrench_b`` = (force at CG, torque about CG) in the world frame; ``q_joint`` the
-    generalised forces on (delta, psi) of the internal joint torques."""
+    """Solve (M + dt D) du = f. ``wrench_b`` = (force at CG, torque about CG) in the world frame; ``q_joint``
+    the generalised forces on (delta, psi) of the internal joint torques; ``damping_b`` the 6 x 6 contact
+    damping of each body, taken implicitly over the step ``dt`` (linearly-implicit Euler in the
+    velocity-dependent contact forces, as MuJoCo's implicit integrators do)."""
     omega_f = u[3:6]
     b_r = rear_twist_map(r_front, r_rear, r1, r2)
     omega_r = b_r[3:] @ u
@@ -126,6 +160,8 @@ def generalised_accelerations(
     )
     rhs = b_r.T @ f_rear
     rhs = rhs.at[:6].add(f_front).at[6:].add(q_joint)
+    if damping_f is not None:
+        m_mat = m_mat.at[:6, :6].add(dt * damping_f) + dt * (b_r.T @ damping_r @ b_r)
     return spd_solve(m_mat, rhs), omega_r
 
 
