@@ -129,6 +129,67 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _to_jsonable(x):
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): _to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def _cmd_validate(args) -> int:
+    import json
+
+    from mudpit.experiments import validation as v
+    from mudpit.experiments.io import atomic_write_text
+    from mudpit.experiments.validation_figures import outcome_map_figure, s_manoeuvre_figure
+
+    out = Path(args.out)
+    checks = [
+        v.check_static_load_split,
+        v.check_steady_turning,
+        v.check_s_manoeuvre,
+        v.check_traction_grade,
+        v.check_rest_and_robustness,
+        v.check_rigid_climbs_and_sinkage,
+    ]
+    results = []
+    for check in checks:
+        r = check()
+        results.append(r)
+        if r.name == "s_manoeuvre":
+            s_manoeuvre_figure(r.series, out)
+        if not args.json:
+            print(f"{'PASS' if r.passed else 'FAIL'}  {r.name}: {r.measured}  ({r.threshold})", flush=True)
+    summaries = [_to_jsonable(r.summary()) for r in results]
+    atomic_write_text(out / "validation.json", json.dumps(summaries, indent=1))
+    outcome = _to_jsonable(v.outcome_map())
+    atomic_write_text(out / "straight_climb_outcome_map.json", json.dumps(outcome, indent=1))
+    outcome_map_figure(outcome, out)
+    if args.json:
+        print(
+            json.dumps(
+                {"checks": summaries, "paper_boundary_comparison": outcome["paper_boundary_comparison"]},
+                indent=1,
+            )
+        )
+    else:
+        _print_rows(
+            "Straight full-speed climb vs the paper's capability boundaries",
+            outcome["paper_boundary_comparison"],
+        )
+        print(f"wrote {out}/validation.json, s_manoeuvre.png, straight_climb_outcome_map.json/.png")
+    return 0 if all(r.passed for r in results) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -154,6 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     cons = sc_sub.add_parser("constraints", parents=[kappa], help="Eq. (4)/(5) boundaries and violations")
     cons.set_defaults(func=_cmd_scenarios_constraints)
+    val = sub.add_parser("validate", help="the simulator's validation checks and straight-climb outcome map")
+    val.add_argument("--out", default="results/validate", help="output directory (default: results/validate)")
+    val.add_argument("--json", action="store_true", help="print the results as JSON")
+    val.set_defaults(func=_cmd_validate)
+
     b = sub.add_parser("bench", help="simulator (and environment) throughput figures")
     b.add_argument("--envs", type=_int_list, default=[1, 64, 1024], help="batch sizes, e.g. 1,64,1024,4096")
     b.add_argument("--steps", type=int, default=50, help="timed control steps per batch size")

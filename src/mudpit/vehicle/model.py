@@ -23,7 +23,7 @@ import numpy as np
 from mudpit.terrain.adhesion import AdhesionField, patch_mean
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
-from mudpit.vehicle.contact import contact_forces, contact_layout, cross3
+from mudpit.vehicle.contact import contact_forces, contact_layout, cross3, static_axle_loads
 from mudpit.vehicle.multibody import (
     contact_damping_matrix,
     generalised_accelerations,
@@ -67,6 +67,7 @@ class VehicleState:
     delta_rate: jax.Array
     psi_rate: jax.Array
     spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
+    drive_ref: jax.Array  # () drive speed reference after the pump's slew limit (m/s)
     dig: jax.Array  # (E,) slip-sinkage rut depth under each contact slice (m)
     spool: jax.Array  # () valve spool position in [-1, 1]
     p_a: jax.Array  # () line A pressure (Pa)
@@ -196,6 +197,17 @@ def _wheel_speed_refs(params: VehicleParams, speed, delta):
     return jnp.stack([speed / rd, left / rw, right / rw])
 
 
+def drive_limits(params: VehicleParams):
+    """Torque limits (N m) and speed-loop gains (N m s/rad) of drum, rear left, rear right drives."""
+    dp = params.drive
+    front, rear = static_axle_loads(params)
+    layout = contact_layout(params)
+    radius = np.array([layout.radius[0], layout.radius[-1], layout.radius[-1]])
+    t_max = dp.tractive_fraction * np.array([front, 0.5 * rear, 0.5 * rear]) * radius
+    gain = t_max * radius / dp.speed_error_at_limit_mps
+    return jnp.asarray(t_max, jnp.float32), jnp.asarray(gain, jnp.float32)
+
+
 def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleState):
     dt = params.physics_dt_s
     layout = contact_layout(params)
@@ -263,9 +275,10 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
 
     # Wheel spins: drive speed loops + contact torque, linearly-implicit.
     dp = params.drive
-    ref = _wheel_speed_refs(params, command.speed_mps, s.delta)
-    gain = jnp.array([dp.drum_gain_nm_per_radps, dp.wheel_gain_nm_per_radps, dp.wheel_gain_nm_per_radps])
-    t_max = jnp.array([dp.drum_torque_max_nm, dp.wheel_torque_max_nm, dp.wheel_torque_max_nm])
+    slew = dp.reference_slew_mps2 * dt
+    drive_ref = s.drive_ref + jnp.clip(command.speed_mps - s.drive_ref, -slew, slew)
+    ref = _wheel_speed_refs(params, drive_ref, s.delta)
+    t_max, gain = drive_limits(params)
     inertia = jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia])
     t_drive_raw = gain * (ref - s.spin)
     t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
@@ -298,6 +311,7 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         delta_rate=u_new[6],
         psi_rate=u_new[7],
         spin=spin,
+        drive_ref=drive_ref,
         dig=dig,
         spool=spool,
         p_a=p_a,
@@ -428,6 +442,7 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
         delta_rate=zero,
         psi_rate=zero,
         spin=jnp.zeros(3),
+        drive_ref=zero,
         dig=jnp.zeros(layout.wheel.size),
         spool=zero,
         # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.

@@ -73,14 +73,16 @@ class TractionParams:
 class DriveParams:
     """Hydrostatic drive: drum motor and one motor per rear wheel, each with a speed loop."""
 
-    # Torque limits from the relief pressure: sized so each drive can transmit mu = 0.75 of its static
-    # axle load (20-t single-drum rollers are rated for ~50-55 % grades with both axles driven).
-    drum_torque_max_nm: float = 0.75 * 145.0e3 * DRUM.radius_m
-    wheel_torque_max_nm: float = 0.75 * 38.5e3 * REAR_WHEEL.radius_m
-    # Speed-loop gain (N m per rad/s of wheel speed error): saturates at ~0.1 m/s of speed error, i.e.
-    # the drive behaves like the stiff flow-controlled hydrostatic circuit it is.
-    drum_gain_nm_per_radps: float = 0.75 * 145.0e3 * DRUM.radius_m**2 / 0.1
-    wheel_gain_nm_per_radps: float = 0.75 * 38.5e3 * REAR_WHEEL.radius_m**2 / 0.1
+    # Torque limits from the relief pressure, as a fraction of each drive's static axle load times its
+    # radius: 0.45 gives a maximum tractive effort of 0.45 of the weight, what the 45 % rated gradeability
+    # of 20-t single-drum rollers (40-50 %, on firm ground with rolling resistance ~0.03) needs.
+    tractive_fraction: float = 0.45
+    # Speed-loop gain: the torque limit is reached at 0.1 m/s of rolling-speed error, i.e. the drive
+    # behaves like the stiff flow-controlled hydrostatic circuit it is.
+    speed_error_at_limit_mps: float = 0.1
+    # Pump swash-plate slew: the drive speed reference moves at most this fast (m/s^2); hydrostatic
+    # pumps need 1.5-2 s from neutral to full stroke.
+    reference_slew_mps2: float = 1.0
     # Spin inertias about the axles (kg m^2): drum shell carries ~70 % of its mass at the radius; the
     # rear wheel includes the reduction gear and motor reflected through it (doubling the bare wheel).
     drum_spin_inertia: float = 0.7 * DRUM.mass_kg * DRUM.radius_m**2
