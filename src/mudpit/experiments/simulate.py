@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -14,12 +15,18 @@ from mudpit.vehicle.model import Command, Terrain, init_state, step
 from mudpit.vehicle.params import VehicleParams
 
 
+def _uniform_field(mu, grid: GridSpec):
+    """make_field for a field that is mu everywhere; mu may be traced."""
+    field = make_field(0.0, np.zeros(grid.shape), grid)
+    return dataclasses.replace(field, mu_offset=jnp.asarray(mu, jnp.float32))
+
+
 def uniform_terrain(mu: float, grade_x: float = 0.0, grade_y: float = 0.0) -> Terrain:
     """A plane (flat by default) of uniform adhesion ``mu``: the ground of the validation checks."""
     grid = GridSpec.covering(1.0, 1.0, 1.0)  # every lookup falls on its (uniform) edge cells
     return Terrain(
         surface=InclinedPlane(jnp.float32(grade_x), jnp.float32(grade_y)),
-        field=make_field(mu, np.zeros(grid.shape), grid),
+        field=_uniform_field(mu, grid),
     )
 
 

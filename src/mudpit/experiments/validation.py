@@ -9,6 +9,7 @@ measured value, the threshold and pass/fail; ``mudpit validate`` prints them and
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import jax
@@ -200,19 +201,24 @@ def traction_grade_limit_deg(params: VehicleParams, mu: float) -> float:
     return float(np.degrees(theta[np.argmax(traction < need)]))
 
 
-def simulated_grade_limit_deg(params: VehicleParams, mu: float, step_deg: float = 0.5, seconds: float = 12.0):
-    """Steepest plane the machine still climbs steadily (drum rising over the last 4 s), by a vmapped
-    sweep of grades, starting at rest facing uphill, full forward speed command."""
-    grades = np.arange(0.0, 40.0 + 1e-9, step_deg)
-    n = round(seconds / params.control_dt_s)
-
+@functools.partial(jax.jit, static_argnames=("params", "n"))
+def _grade_sweep(params: VehicleParams, n: int, mu, grades_rad):
     def one(grade_rad):
         terrain = uniform_terrain(mu, 0.0, jnp.tan(grade_rad))
         start = init_state(terrain, params, heading_rad=np.pi / 2, settle_seconds=1.0)
         _, s = rollout(start, constant_commands(n, 0.0, 1.0), terrain, params)
         return s.drum_pos[:, 1]
 
-    y = np.asarray(jax.jit(jax.vmap(one))(jnp.radians(jnp.asarray(grades, jnp.float32))))
+    return jax.vmap(one)(grades_rad)
+
+
+def simulated_grade_limit_deg(params: VehicleParams, mu: float, step_deg: float = 0.5, seconds: float = 12.0):
+    """Steepest plane the machine still climbs steadily (drum rising over the last 4 s), by a vmapped
+    sweep of grades, starting at rest facing uphill, full forward speed command."""
+    grades = np.arange(0.0, 40.0 + 1e-9, step_deg)
+    n = round(seconds / params.control_dt_s)
+
+    y = np.asarray(_grade_sweep(params, n, jnp.float32(mu), jnp.radians(jnp.asarray(grades, jnp.float32))))
     climbing = (y[:, -1] - y[:, -41]) > 0.4  # > 0.1 m/s over the last 4 s
     limit = grades[np.argmin(climbing)] - step_deg if not climbing.all() else grades[-1]
     return float(limit)

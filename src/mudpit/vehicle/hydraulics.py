@@ -13,6 +13,7 @@ Articulation angle delta > 0: front frame turned left of the rear frame. Pressur
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -22,15 +23,16 @@ from mudpit.vehicle.params import SteeringParams
 def cylinder_geometry(sp: SteeringParams, delta):
     """Lengths (left, right) of the two cylinders and their arms dl/d(delta), m and m/rad.
 
-    Anchors in the rear frame's joint coordinates: rear (-b, +-w), front Rz(delta) (a, +-w).
+    Anchors in the rear frame's joint coordinates: rear (-b, +-w_r), front Rz(delta) (a, +-w_f).
     """
-    a, b, w = sp.front_anchor_m, sp.rear_anchor_m, sp.anchor_lateral_m
+    a, b = sp.front_anchor_m, sp.rear_anchor_m
+    wf, wr = sp.front_anchor_lateral_m, sp.rear_anchor_lateral_m
     c, s = jnp.cos(delta), jnp.sin(delta)
     out = []
     for side in (1.0, -1.0):
-        fx = a * c - side * w * s
-        fy = a * s + side * w * c
-        dx, dy = fx + b, fy - side * w
+        fx = a * c - side * wf * s
+        fy = a * s + side * wf * c
+        dx, dy = fx + b, fy - side * wr
         length = jnp.sqrt(dx**2 + dy**2)
         # d(front anchor)/d(delta) = (-fy, fx)
         arm = (dx * -fy + dy * fx) / length
@@ -39,8 +41,11 @@ def cylinder_geometry(sp: SteeringParams, delta):
     return l_left, l_right, arm_left, arm_right
 
 
-def neutral_length(sp: SteeringParams) -> float:
-    return float(np.hypot(sp.front_anchor_m + sp.rear_anchor_m, 0.0))
+def stroke_centre_length(sp: SteeringParams) -> float:
+    """Cylinder length at mid rod travel: the mean of the lengths at the two articulation stops."""
+    with jax.ensure_compile_time_eval():  # a constant of the geometry, also when called under jit
+        ll, lr, _, _ = cylinder_geometry(sp, sp.articulation_limit_rad)
+        return 0.5 * (float(ll) + float(lr))
 
 
 def _orifice(sp: SteeringParams, opening, dp):
@@ -54,7 +59,7 @@ def _orifice(sp: SteeringParams, opening, dp):
 
 def line_volumes(sp: SteeringParams, l_left, l_right):
     """Oil volumes of lines A and B (lines plus the chambers they feed), m^3."""
-    l0 = neutral_length(sp)
+    l0 = stroke_centre_length(sp)
     l_min, l_max = l0 - 0.5 * sp.rod_travel_m, l0 + 0.5 * sp.rod_travel_m
     ah, ar = sp.head_area_m2, sp.rod_side_area_m2
     # A dead volume of 5 mm of stroke on each chamber keeps the volumes positive at the ends.

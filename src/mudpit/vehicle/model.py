@@ -390,6 +390,14 @@ def step(state: VehicleState, command: Command, terrain: Terrain, params: Vehicl
     A NaN/Inf command or a sub-step that turns the state non-finite sets ``state.nonfinite`` and holds
     the last finite state, so nothing non-finite ever propagates.
     """
+    for name in ("steering_wheel_deg", "speed_mps"):
+        shape = jnp.shape(getattr(command, name))
+        if shape != ():
+            raise ValueError(
+                f"Command.{name} must be a scalar for one machine (jax.vmap for a batch), got shape {shape}"
+            )
+    if state.pos.shape != (3,):
+        raise ValueError(f"VehicleState.pos must have shape (3,) for one machine, got {state.pos.shape}")
     bad_command = ~(jnp.isfinite(command.steering_wheel_deg) & jnp.isfinite(command.speed_mps))
     safe = Command(
         steering_wheel_deg=jnp.where(bad_command, 0.0, command.steering_wheel_deg),

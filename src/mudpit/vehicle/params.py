@@ -118,11 +118,14 @@ class SteeringParams:
     relief_conductance: float = 5.0e-10  # m^3/s per Pa above relief
     # Valve servo: spool command = gain x articulation error, saturating at full stroke at 5 deg error.
     servo_gain_per_rad: float = 1.0 / np.deg2rad(5.0)
-    # Cylinder anchor points in the joint frame (m): front anchor 0.50 m ahead, rear anchor 0.55 m
-    # behind, both 0.20 m to the side; the arm of ~0.2 m maps the 265 mm rod travel onto +-38 deg.
-    front_anchor_m: float = 0.50
+    # Cylinder anchor points in the joint frame (m): front anchors 0.15 m ahead and 0.15 m to each side,
+    # rear anchors 0.55 m behind and 0.80 m to each side. Found by a search for the layout with the
+    # most uniform moment arm (0.17-0.21 m) whose stroke over +-38 deg fits the 265 mm rod travel of
+    # Table 2 with a closed length >= 0.8 m (a 455 mm-stroke cylinder cannot be shorter).
+    front_anchor_m: float = 0.15
+    front_anchor_lateral_m: float = 0.15
     rear_anchor_m: float = 0.55
-    anchor_lateral_m: float = 0.20
+    rear_anchor_lateral_m: float = 0.80
     # Articulation limit: +-38 deg, a common articulation angle of 20-t single-drum rollers.
     articulation_limit_rad: float = np.deg2rad(38.0)
     # Steering ratio: the paper's +-1500 deg steering-wheel sweep maps onto full lock.
