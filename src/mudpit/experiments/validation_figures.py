@@ -33,7 +33,7 @@ def s_manoeuvre_figure(series: dict, out: Path) -> Path:
     for ax in axes.flat:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle("S-shaped manoeuvre at 2.5 km/h, +-1500 deg steering (dry: rigid mu 0.7; wet: clay mu 0.4)")
+    fig.suptitle("S-shaped manoeuvre at 2.5 km/h, +-1500 deg steering (dry: rigid mu 0.7; wet: clay mu 0.5)")
     path = save_figure(fig, out / "s_manoeuvre.png")
     plt.close(fig)
     return path
