@@ -243,7 +243,7 @@ def contact_forces(
     spin_torque = -f_x * radius
     spin_stiffness = -(radius**2) * dfx_dsx / v_ref
 
-    # Motion resistance, opposing travel (sign regularised over +-5 cm/s).
+    # Motion resistance, opposing travel.
     if params.mud:
         resistance = bekker_compaction_resistance(
             params, jnp.maximum(depth, 0.0), layout.slice_width, layout.wheel_width
@@ -251,7 +251,7 @@ def contact_forces(
         resistance = jnp.where(in_contact, resistance, 0.0)
     else:
         resistance = params.rigid.rolling_resistance * f_n
-    f_long = f_x - resistance * v_x / jnp.sqrt(v_x**2 + 0.05**2)
+    f_long = f_x - resistance * v_x / jnp.sqrt(v_x**2 + tr.resistance_sign_speed_mps**2)
 
     force = f_n * n + f_long * t + f_y * lat
     slip = -s_x

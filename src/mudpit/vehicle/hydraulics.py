@@ -62,8 +62,7 @@ def line_volumes(sp: SteeringParams, l_left, l_right):
     l0 = stroke_centre_length(sp)
     l_min, l_max = l0 - 0.5 * sp.rod_travel_m, l0 + 0.5 * sp.rod_travel_m
     ah, ar = sp.head_area_m2, sp.rod_side_area_m2
-    # A dead volume of 5 mm of stroke on each chamber keeps the volumes positive at the ends.
-    dead = 0.005 * ah
+    dead = sp.dead_stroke_m * ah
     v_a = sp.line_volume_m3 + dead + ah * (l_left - l_min) + ar * (l_max - l_right)
     v_b = sp.line_volume_m3 + dead + ar * (l_max - l_left) + ah * (l_right - l_min)
     return jnp.maximum(v_a, dead), jnp.maximum(v_b, dead)

@@ -436,7 +436,7 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
     pitch = -jnp.arctan2(z_drum - z_rear, wheelbase)  # nose up is negative about +y
     quat = quat_from_yaw_pitch_roll(jnp.asarray(heading_rad, jnp.float32), pitch, 0.0)
     r_f = quat_to_matrix(quat)
-    sink = 0.05 if params.mud else 0.005
+    sink = 0.05 if params.mud else 0.005  # a first guess under the static sinkage; settle() finds it
     drum_world = jnp.concatenate([drum_xy, (z_drum + float(layout.radius[0]) - sink)[None]])
     pos = drum_world - r_f @ jnp.asarray(off["drum_centre_in_front"], jnp.float32)
     zero = jnp.float32(0.0)

@@ -67,6 +67,9 @@ class TractionParams:
     # Speed below which slip is measured against this speed instead (regularises v -> 0); also sets
     # how quickly friction holds a machine at rest (creep ~ F / (mu F_n / (s0 v_eps))).
     v_eps_mps: float = 0.3
+    # Motion resistance opposes travel; its sign is smoothed over this speed so that a machine at rest
+    # feels none (compaction resistance is a resistance to motion, not a static force).
+    resistance_sign_speed_mps: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,7 @@ class SteeringParams:
     rod_travel_m: float = STEERING_HYDRAULICS.rod_travel_m
     line_diameter_m: float = STEERING_HYDRAULICS.line_inner_diameter_m
     line_length_m: float = 3.0  # valve to cylinders, each side
+    dead_stroke_m: float = 0.005  # end-of-stroke dead volume of each chamber, as stroke of the bore
     # Effective bulk modulus of oil plus hoses (pure oil 1.6 GPa; rubber hoses and entrained air
     # bring a mobile circuit to ~0.7 GPa).
     bulk_modulus_pa: float = 0.7e9
