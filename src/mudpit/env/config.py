@@ -119,8 +119,8 @@ class EnvConfig:
     observation: str = "paper"  # "paper": the 9-D Eq. (7); "extended": adds heading, tilt and slips
 
     # ---- observation bounds (Section 3.1.1 "theoretical bounds") ----------------------------------------
-    # articulation stop, deg: 38 deg is typical of 20 t articulated rollers; must match the vehicle model
-    articulation_limit_deg: float = 38.0
+    # (the articulation bound is the simulator's own stop, VehicleParams.steering.articulation_limit_rad,
+    # read from the vehicle model so that the two can never disagree)
     # speed bound = margin * max(V_max,f, V_max,b): slides and overshoot can exceed the command a little
     obs_speed_margin: float = 1.5
     # yaw-rate bound, rad/s: v sin(delta)/(L_f cos(delta) + L_r) at 1.67 m/s and 38 deg is 0.36 rad/s,
@@ -232,7 +232,6 @@ _RANGES = (
     ("mu_max", 0.0, 1.5, False, False),
     ("heading_noise_rad", 0.0, math.pi, True, True),
     ("rollover_limit_deg", 0.0, 90.0, False, False),
-    ("articulation_limit_deg", 0.0, 90.0, False, False),
     ("obs_speed_margin", 1.0, math.inf, True, False),
     ("obs_yaw_rate_bound_radps", 0.0, math.inf, False, False),
     ("obs_r_margin_m", 0.0, math.inf, True, False),

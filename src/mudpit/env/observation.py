@@ -3,9 +3,10 @@
 s_t = [v_x1, v_y1, omega_z1, delta, r_s, phi_s, mu_eff, g_c, h_sink], normalised as the paper says:
 
 * symmetric scaling to [-1, 1] by the theoretical bounds: v_x1, v_y1 (speed bound), omega_z1 (yaw-rate
-  bound), delta (articulation stop), phi_s (pi); r_s "with respect to the maximum radial distance over
-  all scenarios", read as the affine map of [0, r_max] onto [-1, 1] (r_s >= 0, so x / r_max would only
-  fill [0, 1], which is not the range the paper names);
+  bound), delta (the simulator's articulation stop, read from its ``VehicleParams``), phi_s (pi); r_s
+  "with respect to the maximum radial distance over all scenarios", read as the affine map of
+  [0, r_max] onto [-1, 1] (r_s >= 0, so x / r_max would only fill [0, 1], which is not the range the
+  paper names);
 * min-max scaling to [0, 1]: mu_eff over [mu_min - A_perlin, mu_max + A_perlin] (the nominal extrema of
   the training set widened by the field's perturbation bound), g_c over [0, g_c_max] with g_c_max the
   steepest wall of all scenarios, and h_sink over [0, deepest pit of all scenario sets].
@@ -32,6 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from mudpit.env.config import EnvConfig
+from mudpit.vehicle.params import VehicleParams
 
 #: Tolerance of the out-of-range flag, in normalised units: float32 rounding of a value exactly on a
 #: bound (phi_s = pi, say) must not raise the flag.
@@ -39,6 +41,10 @@ _FLAG_TOL = 1e-6
 
 PAPER_OBS_DIM = 9
 EXTENDED_OBS_DIM = 15
+#: Lower end of each normalised entry (every upper end is 1): six symmetric [-1, 1] entries and three
+#: min-max [0, 1] entries for Eq. (7); the six extended entries are all symmetric.
+PAPER_OBS_LOW = (-1.0,) * 6 + (0.0,) * 3
+EXTENDED_OBS_LOW = PAPER_OBS_LOW + (-1.0,) * 6
 
 
 @jax.tree_util.register_dataclass
@@ -91,15 +97,21 @@ class ObservationBounds:
     tilt_max_rad: float  # extended only: pitch/roll bound (the rollover limit)
 
     @staticmethod
-    def from_config(cfg: EnvConfig, r_max_m: float, g_c_max: float, h_sink_max_m: float):
-        """Bounds from the config plus the three scenario-set extrema (see the module docstring)."""
+    def from_config(
+        cfg: EnvConfig,
+        r_max_m: float,
+        g_c_max: float,
+        h_sink_max_m: float,
+        vehicle: VehicleParams = VehicleParams(),
+    ):
+        """Bounds from the config, the vehicle's articulation stop and the three scenario-set extrema."""
         for name, value in (("r_max_m", r_max_m), ("g_c_max", g_c_max), ("h_sink_max_m", h_sink_max_m)):
             if not value > 0.0:
                 raise ValueError(f"ObservationBounds.{name} must be > 0, got {value!r}")
         return ObservationBounds(
             v_max_mps=cfg.obs_speed_margin * cfg.v_max_mps,
             omega_max_radps=cfg.obs_yaw_rate_bound_radps,
-            delta_max_rad=math.radians(cfg.articulation_limit_deg),
+            delta_max_rad=float(vehicle.steering.articulation_limit_rad),
             r_max_m=float(r_max_m),
             mu_lo=cfg.mu_min - cfg.a_perlin,
             mu_hi=cfg.mu_max + cfg.a_perlin,
@@ -109,7 +121,9 @@ class ObservationBounds:
         )
 
 
-def scenario_observation_bounds(cfg: EnvConfig, scenarios=None) -> ObservationBounds:
+def scenario_observation_bounds(
+    cfg: EnvConfig, scenarios=None, vehicle: VehicleParams = VehicleParams()
+) -> ObservationBounds:
     """The bounds the environment uses: extrema over ``scenarios`` (default: train + interp + extrap).
 
     * r_max = the largest rim semi-axis (the long one, a_m; 5.49 m for the paper's sets, the train
@@ -136,6 +150,7 @@ def scenario_observation_bounds(cfg: EnvConfig, scenarios=None) -> ObservationBo
         r_max_m=max(max(s.a_m, s.b_m) for s in scenarios) + margin,
         g_c_max=max(2.0 * s.depth / s.b_m for s in scenarios),
         h_sink_max_m=max(s.depth for s in scenarios),
+        vehicle=vehicle,
     )
 
 
@@ -170,8 +185,7 @@ def _paper_columns(raw: ObservationInputs, b: ObservationBounds):
         _min_max(raw.g_c, 0.0, b.g_c_max),
         _min_max(raw.h_sink_m, 0.0, b.h_sink_max_m),
     ]
-    lo = [-1.0] * 6 + [0.0] * 3
-    return cols, lo
+    return cols
 
 
 def _finish(cols, lo):
@@ -186,7 +200,7 @@ def observe(raw: ObservationInputs, bounds: ObservationBounds) -> tuple[jax.Arra
     Order as Eq. (7): v_x1, v_y1, omega_z1, delta, r_s, phi_s in [-1, 1]; mu_eff, g_c, h_sink in [0, 1].
     ``out_of_range`` is True when any raw value lay outside its bound (then clipped) or was non-finite.
     """
-    return _finish(*_paper_columns(raw, bounds))
+    return _finish(_paper_columns(raw, bounds), PAPER_OBS_LOW)
 
 
 def observe_extended(
@@ -197,7 +211,7 @@ def observe_extended(
     heading_rel / pi (wrapped to (-pi, pi] first, since it is a difference of angles), pitch and roll /
     the rollover limit, drum and rear longitudinal slips (already in [-1, 1]), drum side slip / pi.
     """
-    cols, lo = _paper_columns(raw, bounds)
+    cols = _paper_columns(raw, bounds)
     heading = jnp.arctan2(jnp.sin(extra.heading_rel_rad), jnp.cos(extra.heading_rel_rad))
     cols += [
         _symmetric(heading, math.pi),
@@ -207,11 +221,16 @@ def observe_extended(
         extra.rear_slip,
         _symmetric(extra.drum_side_slip_rad, math.pi),
     ]
-    return _finish(cols, lo + [-1.0] * 6)
+    return _finish(cols, EXTENDED_OBS_LOW)
 
 
 def observation_dim(cfg: EnvConfig) -> int:
     return EXTENDED_OBS_DIM if cfg.observation == "extended" else PAPER_OBS_DIM
+
+
+def observation_low(cfg: EnvConfig) -> tuple[float, ...]:
+    """Lower bound of every entry of the configured observation (the upper bound is 1 throughout)."""
+    return EXTENDED_OBS_LOW if cfg.observation == "extended" else PAPER_OBS_LOW
 
 
 def build_observation(
