@@ -1,0 +1,299 @@
+"""The functional (gymnax) environment: reset, observation ranges, termination vs truncation, seeds,
+bad input, info, and the gymnax interface."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from envcases import EASY, HARD, MEDIUM, SCENARIOS
+from gymnax.environments import environment, spaces
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import (
+    MudPitEnv,
+    config_from_kwargs,
+    heading_offsets,
+    machine_points,
+    make_params,
+    reset_to,
+    resolve_scenarios,
+    step_to,
+)
+from mudpit.vehicle.params import VehicleParams
+
+REWARD_TERMS = ("r_progress", "r_speed", "r_smooth", "r_time", "r_tae", "r_terminal")
+
+
+def run(jstep, params, state, actions):
+    """Step through a sequence of actions (no auto-reset); returns per-step (obs, reward, info)."""
+    out = []
+    for a in actions:
+        obs, state, reward, info = jstep(params, state, jnp.asarray(a, jnp.float32))
+        out.append((np.asarray(obs), float(reward), jax.tree.map(np.asarray, info)))
+    return state, out
+
+
+def test_is_a_gymnax_environment_with_box_spaces(env, params):
+    assert isinstance(env, environment.Environment)
+    a, o = env.action_space(params), env.observation_space(params)
+    assert isinstance(a, spaces.Box) and isinstance(o, spaces.Box)
+    assert a.shape == (2,) and float(a.low) == -1.0 and float(a.high) == 1.0
+    assert o.shape == (9,)
+    np.testing.assert_array_equal(np.asarray(o.low), [-1] * 6 + [0] * 3)
+    assert params.max_steps_in_episode == 256 and params.n_scenarios == len(SCENARIOS)
+    assert params.scenario_ids == SCENARIOS
+
+
+def test_reset_is_the_settled_spec_start(params, jreset):
+    """SPEC 4: drum centre over the pit-bottom centre, heading +y, at rest, settled; t = 0."""
+    for i, sid in enumerate(SCENARIOS):
+        obs, state = jreset(params, i, 0)
+        s = state.sensors
+        assert np.hypot(*np.asarray(s.drum_pos[:2])) < 0.05, sid
+        assert float(s.yaw) == pytest.approx(math.pi / 2, abs=0.02), sid
+        assert abs(float(s.drum_velocity_body[0])) < 0.05 and abs(float(s.yaw_rate)) < 0.01, sid
+        assert int(state.time) == 0 and int(state.scenario) == i
+        np.testing.assert_array_equal(np.asarray(state.command), [0.0, 0.0])
+        # at the bottom: h_sink = d, normalised by the deepest pit of all sets (1.0 m)
+        depth = params.bank.scenarios[i].depth
+        assert float(obs[8]) == pytest.approx(depth / params.bounds.h_sink_max_m, abs=0.02), sid
+        # r_s = 0 maps to -1
+        assert float(obs[4]) == pytest.approx(-1.0, abs=0.02), sid
+
+
+def test_machine_points_match_the_simulator(params, jreset):
+    _, state = jreset(params, 0, 0)
+    points = machine_points(params.vehicle, state.vehicle)
+    np.testing.assert_allclose(points.drum, state.sensors.drum_pos, atol=1e-5)
+    # rear wheels behind the joint, behind the drum, on the -y side, one track width apart
+    wheels = np.asarray(points.rear_wheels)
+    assert np.all(wheels[:, 1] < float(points.joint[1])) and float(points.joint[1]) < float(points.drum[1])
+    assert np.linalg.norm(wheels[0] - wheels[1]) == pytest.approx(1.98, abs=0.01)
+
+
+@pytest.fixture(scope="module")
+def random_rollout(env, params):
+    """64 steps of uniform random actions in 8 vmapped environments, through gymnax's auto-reset."""
+    n, steps = 8, 64
+    key = jax.random.PRNGKey(3)
+    obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, n), params)
+
+    @jax.jit
+    def go(state, key):
+        def body(c, k):
+            s = c
+            k_a, k_s = jax.random.split(k)
+            a = jax.random.uniform(k_a, (n, 2), minval=-1.0, maxval=1.0)
+            vstep = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+            o, s, r, _, info = vstep(jax.random.split(k_s, n), s, a, params)
+            return s, (o, r, info)
+
+        return jax.lax.scan(body, state, jax.random.split(key, steps))
+
+    _, (o, r, info) = go(state, key)
+    return np.asarray(obs), np.asarray(o), np.asarray(r), jax.tree.map(np.asarray, info)
+
+
+def test_observations_stay_in_their_ranges(random_rollout):
+    obs0, obs, _, info = random_rollout
+    low = np.array([-1] * 6 + [0] * 3, np.float32)
+    for o in (obs0, obs.reshape(-1, 9)):
+        assert o.dtype == np.float32
+        assert np.all(np.isfinite(o)) and np.all(o >= low) and np.all(o <= 1.0)
+    # the random drive actually moves the machine: the velocity entries are not all zero
+    assert np.max(np.abs(obs[..., 0])) > 0.05
+    # the normalised r_s and h_sink are the affine maps of the reported raw values
+    r_max, h_max = 2 * 0.96 / 0.35 + 0.8, 1.0
+    np.testing.assert_allclose(obs[..., 4], 2 * info["r_s"] / r_max - 1, atol=1e-5)
+    np.testing.assert_allclose(obs[..., 8], np.clip(info["h_sink"] / h_max, 0, 1), atol=1e-5)
+
+
+def test_info_reports_every_term_and_they_sum_to_the_reward(random_rollout):
+    _, _, reward, info = random_rollout
+    required = {
+        *REWARD_TERMS,
+        "r_self",
+        "r_total",
+        "d_t",
+        "d_star",
+        "mu_eff",
+        "climb_height",
+        "adhesion_zone",
+        "success",
+        "failure",
+        "truncated",
+        "terminated",
+        "discount",
+    }
+    assert required <= set(info)
+    np.testing.assert_allclose(sum(info[k] for k in REWARD_TERMS), reward, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(info["r_total"], reward)
+    assert np.all((info["d_t"] >= 0) & (info["d_t"] <= 1) & (info["d_star"] >= 0) & (info["d_star"] <= 1))
+    # zones follow mu_rel = (mu - mu_base) / A_perlin with the +-1/3 edges
+    zone, rel = info["adhesion_zone"], info["mu_rel_point"]
+    np.testing.assert_array_equal(zone, np.where(rel < -1 / 3, 0, np.where(rel > 1 / 3, 2, 1)))
+    assert np.all(np.abs(rel) <= 1.0 + 1e-4)
+    # climb height = d - h_sink
+    assert np.all(info["climb_height"] >= -0.05)
+
+
+def test_truncation_is_not_termination(params, jreset, jstep):
+    """The hardest pit at a standstill: 256 steps, then truncation; value bootstrapped (discount 1)."""
+    _, state = jreset(params, SCENARIOS.index(HARD), 0)
+    _, out = run(jstep, params, state, [[0.0, 0.0]] * 256)
+    infos = [o[2] for o in out]
+    assert not any(bool(i["truncated"]) or bool(i["terminated"]) for i in infos[:-1])
+    last = infos[-1]
+    assert bool(last["truncated"]) and not bool(last["terminated"])
+    assert float(last["discount"]) == 1.0 and int(last["step"]) == 256
+    assert float(last["r_terminal"]) == -params.config.k_term  # Eq. (26): timeout pays -k_term
+
+
+def test_escape_is_a_successful_termination(params, jreset, jstep):
+    _, state = jreset(params, SCENARIOS.index(EASY), 0)
+    _, out = run(jstep, params, state, [[0.0, 1.0]] * 120)
+    done = [bool(o[2]["terminated"]) for o in out]
+    assert any(done)
+    last = out[done.index(True)][2]
+    assert bool(last["success"]) and not bool(last["failure"]) and not bool(last["truncated"])
+    assert float(last["discount"]) == 0.0 and float(last["r_terminal"]) == params.config.k_term
+    # the drum centre left the rim ellipse (a = b = 5 m here) and the climb height reached d
+    assert float(last["r_s"]) > 5.0 and float(last["climb_height"]) == pytest.approx(0.16, abs=0.01)
+
+
+def test_same_seed_same_trajectory_and_auto_reset(env, params):
+    """gymnax step with auto-reset: same key -> identical trajectories; the scenario draw follows the key."""
+
+    @jax.jit
+    def episode(key):
+        obs, state = env.reset(key, params)
+
+        def body(s, k):
+            o, s, r, d, _ = env.step(k, s, jnp.array([0.3, 1.0]), params)
+            return s, (o, r, d, s.scenario)
+
+        return obs, jax.lax.scan(body, state, jax.random.split(key, 80))[1]
+
+    a, b = episode(jax.random.PRNGKey(11)), episode(jax.random.PRNGKey(11))
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    starts = {int(episode(jax.random.PRNGKey(k))[1][3][0]) for k in range(12)}
+    assert len(starts) > 1  # resets draw different scenarios for different keys
+
+
+def test_nan_or_misshaped_action_is_flagged_and_fails(params, jreset, jstep):
+    _, state = jreset(params, SCENARIOS.index(MEDIUM), 0)
+    for bad in (jnp.array([jnp.nan, 0.5]), jnp.array([0.1, 0.2, 0.3]), jnp.zeros((1, 2))):
+        obs, new, reward, info = jstep(params, state, bad)
+        assert bool(info["invalid_action"]) and bool(info["failure"]) and bool(info["terminated"]), bad
+        assert float(info["r_terminal"]) == -params.config.k_term
+        assert np.all(np.isfinite(np.asarray(obs))) and np.isfinite(float(reward))
+        # the simulator got the safe command (straight, stop), never the NaN
+        assert not bool(new.vehicle.nonfinite)
+    obs, new, reward, info = jstep(params, state, jnp.array([0.1, 0.2]))
+    assert not bool(info["invalid_action"]) and not bool(info["terminated"])
+
+
+def test_out_of_box_actions_are_clipped_not_failed(params, jreset, jstep):
+    _, state = jreset(params, SCENARIOS.index(MEDIUM), 0)
+    _, a, _, ia = jstep(params, state, jnp.array([3.0, 7.0]))
+    _, b, _, _ = jstep(params, state, jnp.array([1.0, 1.0]))
+    assert not bool(ia["invalid_action"])
+    np.testing.assert_allclose(np.asarray(a.command), np.asarray(b.command))
+
+
+def test_filter_and_mapping_reach_the_simulator(params, jreset, jstep):
+    """Eqs. (10)-(11): a = (0.5, 1) from rest gives theta~ = 0.75 * 750 deg, v~ = 0.75 * V_max,f."""
+    cfg = params.config
+    _, state = jreset(params, 0, 0)
+    _, s1, _, _ = jstep(params, state, jnp.array([0.5, 1.0]))
+    w = 0.25  # "paper" filter form: weight k_A = dt / (T_f + dt) on the previous value
+    np.testing.assert_allclose(
+        np.asarray(s1.command), [(1 - w) * 0.5 * cfg.sw_max_deg, (1 - w) * cfg.v_max_forward_mps], rtol=1e-5
+    )
+    _, s2, _, _ = jstep(params, s1, jnp.array([-1.0, -1.0]))
+    expected = [
+        w * s1.command[0] - (1 - w) * cfg.sw_max_deg,
+        w * s1.command[1] - (1 - w) * cfg.v_max_reverse_mps,
+    ]
+    np.testing.assert_allclose(np.asarray(s2.command), expected, rtol=1e-5)
+
+
+def test_is_terminal_and_discount_follow_the_outcome(env, params, jreset, jstep):
+    _, state = jreset(params, SCENARIOS.index(EASY), 0)
+    assert not bool(env.is_terminal(state, params)) and float(env.discount(state, params)) == 1.0
+    for _ in range(120):
+        _, state, _, info = jstep(params, state, jnp.array([0.0, 1.0]))
+        if bool(info["terminated"]):
+            break
+    assert bool(env.is_terminal(state, params)) and float(env.discount(state, params)) == 0.0
+    np.testing.assert_allclose(np.asarray(env.get_obs(state, params)), np.asarray(info["final_obs"]))
+
+
+def test_bad_names_are_refused_with_the_choices():
+    with pytest.raises(ValueError, match="valid sets: train, interp, extrap"):
+        MudPitEnv("validation")
+    with pytest.raises(ValueError, match="unknown scenario id 'train-mu9'"):
+        resolve_scenarios(scenario_ids=["train-mu9"])
+    with pytest.raises(ValueError, match=r"unknown EnvConfig key\(s\) 'k_pp'; valid keys: dt, t_max"):
+        config_from_kwargs(k_pp=1.0)
+    assert config_from_kwargs(k_term=50.0).k_term == 50.0
+
+
+def test_params_refuse_a_steering_range_beyond_the_simulator():
+    with pytest.raises(ValueError, match=r"sw_max_deg = 2000\.0 exceeds the simulator's steering-wheel"):
+        make_params(resolve_scenarios(scenario_ids=[EASY]), EnvConfig(sw_max_deg=2000.0))
+    with pytest.raises(ValueError, match="must equal the simulator's control step"):
+        make_params(resolve_scenarios(scenario_ids=[EASY]), EnvConfig(dt=0.05), VehicleParams())
+
+
+def test_heading_offsets_are_normal_quantiles():
+    np.testing.assert_array_equal(heading_offsets(0.0, 8), [0.0])
+    h = heading_offsets(0.1, 4)
+    # N(0, 1) quantiles at 1/8, 3/8, 5/8, 7/8
+    np.testing.assert_allclose(h, 0.1 * np.array([-1.1503494, -0.3186394, 0.3186394, 1.1503494]), rtol=1e-6)
+    with pytest.raises(ValueError, match="heading_samples must be >= 2"):
+        heading_offsets(0.1, 1)
+
+
+@pytest.fixture(scope="module")
+def variant():
+    """Heading noise, the extended observation and the stricter success, on two pits."""
+    cfg = EnvConfig(heading_noise_rad=0.1, observation="extended", success_mode="whole_machine")
+    env = MudPitEnv(config=cfg, scenario_ids=[EASY, MEDIUM], heading_samples=4)
+    return env, env.default_params
+
+
+def test_heading_noise_gives_distinct_settled_starts(variant):
+    env, params = variant
+    assert params.n_headings == 4
+    yaws = np.asarray(params.start_sensors.yaw[0])
+    np.testing.assert_allclose(yaws, math.pi / 2 + heading_offsets(0.1, 4), atol=0.02)
+    drawn = {round(float(env.reset(jax.random.PRNGKey(k), params)[1].sensors.yaw), 4) for k in range(16)}
+    assert len(drawn) > 1 and drawn <= {round(float(y), 4) for y in yaws}
+
+
+def test_extended_observation_and_whole_machine_success(variant):
+    env, params = variant
+    assert env.observation_space(params).shape == (15,)
+    obs, state = jax.jit(reset_to)(params, 0, 1)
+    assert obs.shape == (15,) and np.all(np.asarray(obs) >= -1.0) and np.all(np.asarray(obs) <= 1.0)
+    assert float(state.sensors.yaw) == pytest.approx(math.pi / 2 + heading_offsets(0.1, 4)[1], abs=0.02)
+    # entry 9 is the heading relative to the outward radial direction pi/2 - phi_s, over pi
+    s = state.sensors
+    phi = math.atan2(float(s.drum_pos[0]), float(s.drum_pos[1]))
+    rel = math.remainder(float(s.yaw) - (math.pi / 2 - phi), 2 * math.pi)
+    assert float(obs[9]) == pytest.approx(rel / math.pi, abs=1e-4)
+    step = jax.jit(step_to)
+    first_rim_exit = None
+    for t in range(200):
+        obs, state, _, info = step(params, state, jnp.array([0.0, 1.0]))
+        if first_rim_exit is None and float(info["r_s"]) > 5.0:
+            first_rim_exit = t
+        if bool(info["terminated"]):
+            break
+    assert bool(info["success"])
+    # the rear wheels leave the pit well after the drum (the 3.18 m wheelbase at ~1.5 m/s)
+    assert t - first_rim_exit >= 15
