@@ -1,0 +1,286 @@
+"""Gymnasium front doors to the functional environment (SPEC 4): ``MudPitEscape-v0``.
+
+* :class:`MudPitEscapeEnv` - one environment, ``gymnasium.make("MudPitEscape-v0", scenario_set="train",
+  ...)``; every keyword that is an :class:`~mudpit.env.config.EnvConfig` field overrides that
+  coefficient (``k_term=100.0``), anything else is refused with the valid names.
+* :class:`MudPitEscapeVectorEnv` - ``gymnasium.make_vec("MudPitEscape-v0", num_envs=N)``: N environments
+  in *one* vmapped, jitted step of the JAX environment (not N Python copies), with gymnax's same-step
+  auto-reset (``AutoresetMode.SAME_STEP``: a finished environment returns the first observation of its
+  next episode; the last one is in ``infos["final_obs"]``).
+
+Both run exactly the functional step (:func:`mudpit.env.functional.step_to`), so they produce the same
+numbers as the JAX API. Unlike the functional API, which flags a NaN or mis-shaped action and ends the
+episode as a failure (a jitted training loop must never raise), these adapters raise ``ValueError`` on
+such an action before it reaches the simulator. Finite actions outside [-1, 1] are clipped into the
+box, as the action mapping documents (Gaussian policies sample outside it).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import ClassVar
+
+import gymnasium
+import jax
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import (
+    HEADING_SAMPLES,
+    EnvParams,
+    MudPitEnv,
+    config_from_kwargs,
+    machine_points,
+    reset_to,
+    step_to,
+)
+from mudpit.env.observation import observation_dim, observation_low
+from mudpit.env.render import render_rgb
+from mudpit.vehicle.params import VehicleParams
+
+ENV_ID = "MudPitEscape-v0"
+RESET_OPTIONS = ("scenario", "heading_index")
+
+# Module-level jits: every environment instance with the same bank shapes shares one executable.
+_reset = jax.jit(reset_to)
+_step = jax.jit(step_to)
+
+
+def register_envs() -> None:
+    """Register ``MudPitEscape-v0`` (idempotent; entry points are strings, so nothing heavy is imported)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="mudpit.env.gym:MudPitEscapeEnv",
+            vector_entry_point="mudpit.env.gym:MudPitEscapeVectorEnv",
+        )
+
+
+def _spaces(cfg: EnvConfig):
+    obs = gymnasium.spaces.Box(
+        low=np.asarray(observation_low(cfg), np.float32),
+        high=np.ones(observation_dim(cfg), np.float32),
+        dtype=np.float32,
+    )
+    act = gymnasium.spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+    return obs, act
+
+
+def _checked_actions(actions, shape: tuple[int, ...]) -> np.ndarray:
+    """The action(s) as float32, or ``ValueError`` for a wrong shape or a non-finite entry."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"action must be numeric with shape {shape}, got {actions!r}") from err
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape} (a_sw, a_vel), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {a.tolist()}")
+    return a.astype(np.float32)
+
+
+def _scalar_info(info: dict) -> dict:
+    """JAX scalars to plain Python numbers (bool, int, float); drops the vector ``final_obs``."""
+    out = {}
+    for key, value in info.items():
+        if key == "final_obs":
+            continue
+        v = np.asarray(value)
+        out[key] = bool(v) if v.dtype == bool else int(v) if np.issubdtype(v.dtype, np.integer) else float(v)
+    return out
+
+
+def _build(scenario_set, scenario_ids, config, vehicle, heading_samples, overrides):
+    cfg = config_from_kwargs(config, **overrides)
+    env = MudPitEnv(scenario_set, cfg, vehicle, scenario_ids, heading_samples)
+    return env, env.default_params
+
+
+class MudPitEscapeEnv(gymnasium.Env):
+    """One mud-pit escape episode at a time (Gymnasium API).
+
+    ``reset(seed, options)``: ``options={"scenario": id_or_index, "heading_index": k}`` picks the start
+    (default: drawn uniformly from the bank with the env's RNG). ``info`` of each step holds every reward
+    term, D_t, D*_t, mu_eff, climb height, adhesion zone and the success/failure/truncation flags
+    (see :func:`mudpit.env.functional.step_to`).
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario_set: str = "train",
+        scenario_ids=None,
+        render_mode: str | None = None,
+        config: EnvConfig | None = None,
+        vehicle: VehicleParams = VehicleParams(),
+        heading_samples: int = HEADING_SAMPLES,
+        **config_overrides,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
+        self.render_mode = render_mode
+        self._env, self.params = _build(
+            scenario_set, scenario_ids, config, vehicle, heading_samples, config_overrides
+        )
+        self.observation_space, self.action_space = _spaces(self.params.config)
+        self.state = None
+        self._path: list[np.ndarray] = []
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(RESET_OPTIONS)}")
+        p = self.params
+        scenario = _scenario_index(p, options.get("scenario"), self.np_random)
+        heading = options.get("heading_index")
+        if heading is None:
+            heading = int(self.np_random.integers(p.n_headings))
+        elif not 0 <= int(heading) < p.n_headings:
+            raise ValueError(f"heading_index must be in [0, {p.n_headings}), got {heading}")
+        obs, self.state = _reset(p, scenario, int(heading))
+        self._path = [np.asarray(self.state.sensors.drum_pos[:2])]
+        info = {"scenario": scenario, "scenario_id": p.scenario_ids[scenario]}
+        return np.asarray(obs), info
+
+    def step(self, action):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        a = _checked_actions(action, (2,))
+        obs, self.state, reward, info = _step(self.params, self.state, a)
+        self._path.append(np.asarray(self.state.sensors.drum_pos[:2]))
+        info = _scalar_info(info)
+        return np.asarray(obs), float(reward), info["terminated"], info["truncated"], info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.state is None:
+            return None
+        s = self.params.bank.scenarios[int(self.state.scenario)]
+        points = jax.tree.map(np.asarray, machine_points(self.params.vehicle, self.state.vehicle))
+        title = f"{s.id}  t = {int(self.state.time) * self.params.config.dt:.1f} s"
+        return render_rgb(s.a_m, s.b_m, s.depth, points, np.asarray(self._path), title)
+
+
+def _scenario_index(params: EnvParams, choice, rng) -> int:
+    """A reset option (id, index or None = random) as a bank index; bad choices raise ``ValueError``."""
+    n = params.n_scenarios
+    if choice is None:
+        return int(rng.integers(n))
+    if isinstance(choice, str):
+        return params.index_of(choice)
+    if isinstance(choice, (int, np.integer)) and not isinstance(choice, bool) and 0 <= choice < n:
+        return int(choice)
+    raise ValueError(f"scenario must be a scenario id or an index in [0, {n}), got {choice!r}")
+
+
+@functools.partial(jax.jit, static_argnames=("env", "num_envs"))
+def _vector_reset(env: MudPitEnv, num_envs: int, key, params: EnvParams):
+    key, sub = jax.random.split(key)
+    obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(sub, num_envs), params)
+    return key, obs, state
+
+
+@jax.jit
+def _vector_reset_to(params: EnvParams, scenarios, headings):
+    return jax.vmap(reset_to, in_axes=(None, 0, 0))(params, scenarios, headings)
+
+
+@functools.partial(jax.jit, static_argnames=("env", "num_envs"))
+def _vector_step(env: MudPitEnv, num_envs: int, key, state, actions, params: EnvParams):
+    key, sub = jax.random.split(key)
+    keys = jax.random.split(sub, num_envs)
+    obs, state, reward, done, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)
+    return key, obs, state, reward, done, info
+
+
+class MudPitEscapeVectorEnv(VectorEnv):
+    """``num_envs`` environments stepped by one vmapped, jitted JAX call (same-step auto-reset).
+
+    ``reset(seed, options)``: ``options={"scenario": id_or_index or a list of num_envs of them,
+    "heading_index": k or a list}`` starts every environment deterministically; without options the
+    starts are drawn from the JAX key (seeded by ``seed``). Episodes that end are restarted in the same
+    step on a randomly drawn scenario, gymnax-style; ``infos`` holds every info entry of
+    :func:`mudpit.env.functional.step_to` as an array over environments (with the ``_key`` masks of
+    Gymnasium's convention), plus ``final_obs`` for the environments that just finished.
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario_set: str = "train",
+        scenario_ids=None,
+        config: EnvConfig | None = None,
+        vehicle: VehicleParams = VehicleParams(),
+        heading_samples: int = HEADING_SAMPLES,
+        **config_overrides,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self._env, self.params = _build(
+            scenario_set, scenario_ids, config, vehicle, heading_samples, config_overrides
+        )
+        self.single_observation_space, self.single_action_space = _spaces(self.params.config)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self.state = None
+        self._key = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(RESET_OPTIONS)}")
+        if seed is None:
+            seed = int(self.np_random.integers(2**31))
+        self._key = jax.random.PRNGKey(seed)
+        n, p = self.num_envs, self.params
+        if options:
+            scen = _per_env(options.get("scenario", 0), n, "scenario")
+            scenarios = np.array([_scenario_index(p, c, self.np_random) for c in scen], np.int32)
+            headings = np.array(_per_env(options.get("heading_index", 0), n, "heading_index"), np.int32)
+            if not np.all((headings >= 0) & (headings < p.n_headings)):
+                raise ValueError(f"heading_index must be in [0, {p.n_headings}), got {headings.tolist()}")
+            obs, self.state = _vector_reset_to(p, scenarios, headings)
+        else:
+            self._key, obs, self.state = _vector_reset(self._env, n, self._key, p)
+        scen_idx = np.asarray(self.state.scenario)
+        return np.asarray(obs), {"scenario": scen_idx, "_scenario": np.ones(n, bool)}
+
+    def step(self, actions):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        a = _checked_actions(actions, (self.num_envs, 2))
+        self._key, obs, self.state, reward, done, info = _vector_step(
+            self._env, self.num_envs, self._key, self.state, a, self.params
+        )
+        info = {k: np.asarray(v) for k, v in info.items()}
+        done = np.asarray(done)
+        final_obs = info.pop("final_obs")
+        infos = {}
+        for k, v in info.items():
+            infos[k] = v
+            infos[f"_{k}"] = np.ones(self.num_envs, bool)
+        if done.any():
+            infos["final_obs"] = np.array([final_obs[i] if d else None for i, d in enumerate(done)], object)
+            infos["_final_obs"] = done
+        return np.asarray(obs), np.asarray(reward), info["terminated"], info["truncated"], infos
+
+
+def _per_env(value, n: int, name: str) -> list:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        if len(value) != n:
+            raise ValueError(f"reset option {name!r} must be one value or a list of num_envs = {n}")
+        return list(value)
+    return [value] * n
+
+
+__all__ = ["ENV_ID", "MudPitEscapeEnv", "MudPitEscapeVectorEnv", "register_envs"]

@@ -1,0 +1,154 @@
+"""Gymnasium adapters: registration, the environment checker, rendering, bad input, and the vector
+environment against the functional one."""
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from envcases import EASY, HARD, MEDIUM, SCENARIOS
+from gymnasium.utils.env_checker import check_env
+
+import mudpit.env  # noqa: F401  (registers MudPitEscape-v0)
+from mudpit.env.functional import reset_to, step_to
+from mudpit.env.gym import MudPitEscapeEnv, MudPitEscapeVectorEnv
+
+
+@pytest.fixture(scope="module")
+def genv():
+    env = gymnasium.make("MudPitEscape-v0", scenario_ids=SCENARIOS, render_mode="rgb_array")
+    yield env
+    env.close()
+
+
+def test_make_builds_the_jax_backed_env(genv):
+    base = genv.unwrapped
+    assert isinstance(base, MudPitEscapeEnv)
+    assert base.params.scenario_ids == SCENARIOS
+    assert genv.observation_space.shape == (9,) and genv.observation_space.dtype == np.float32
+    assert genv.action_space.shape == (2,)
+    np.testing.assert_array_equal(genv.action_space.low, [-1, -1])
+
+
+def test_gymnasium_env_checker_passes(genv):
+    check_env(genv.unwrapped)
+
+
+def test_reset_options_and_step_info(genv):
+    obs, info = genv.reset(seed=0, options={"scenario": EASY})
+    assert info["scenario_id"] == EASY and genv.observation_space.contains(obs)
+    obs, reward, terminated, truncated, info = genv.step(np.array([0.0, 1.0], np.float32))
+    assert isinstance(reward, float) and not terminated and not truncated
+    for key in ("r_progress", "r_tae", "d_t", "d_star", "mu_eff", "climb_height", "adhesion_zone", "success"):
+        assert key in info
+    assert isinstance(info["success"], bool) and isinstance(info["adhesion_zone"], int)
+    with pytest.raises(ValueError, match="valid options: scenario, heading_index"):
+        genv.reset(options={"level": 3})
+    with pytest.raises(ValueError, match="not in this environment's bank"):
+        genv.reset(options={"scenario": "train-mu0.40-b2.0-d0.08"})
+    with pytest.raises(ValueError, match=r"index in \[0, 4\)"):
+        genv.reset(options={"scenario": 9})
+
+
+def test_the_episode_ends_in_success_on_the_easy_pit(genv):
+    genv.reset(seed=1, options={"scenario": EASY})
+    for _ in range(120):
+        _, reward, terminated, truncated, info = genv.step(np.array([0.0, 1.0], np.float32))
+        if terminated or truncated:
+            break
+    assert terminated and not truncated and info["success"] and reward > 100.0
+
+
+def test_bad_actions_raise_clear_errors(genv):
+    genv.reset(seed=0, options={"scenario": MEDIUM})
+    base = genv.unwrapped
+    with pytest.raises(ValueError, match="must be finite"):
+        base.step(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        base.step(np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match="numeric"):
+        base.step("forward")
+    base.step(np.array([0.0, 0.5]))  # a good action still works after the refusals
+
+
+def test_unknown_config_keys_and_sets_are_refused():
+    with pytest.raises(ValueError, match=r"unknown EnvConfig key\(s\) 'kp'; valid keys:"):
+        gymnasium.make("MudPitEscape-v0", scenario_ids=[EASY], kp=1.0)
+    with pytest.raises(ValueError, match="valid sets: train, interp, extrap"):
+        gymnasium.make("MudPitEscape-v0", scenario_set="test")
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        MudPitEscapeEnv(scenario_ids=[EASY], render_mode="human")
+
+
+def test_config_overrides_reach_the_params():
+    env = gymnasium.make("MudPitEscape-v0", scenario_ids=SCENARIOS, k_term=80.0)
+    assert env.unwrapped.params.config.k_term == 80.0
+
+
+def test_render_draws_the_roller_in_the_pit(genv):
+    genv.reset(seed=0, options={"scenario": EASY})
+    first = genv.render()
+    for _ in range(10):
+        genv.step(np.array([0.5, 1.0], np.float32))
+    later = genv.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 20  # a drawing, not a blank canvas
+    assert np.mean(np.abs(first.astype(int) - later.astype(int))) > 0.5  # the machine moved
+
+
+@pytest.fixture(scope="module")
+def venv():
+    env = gymnasium.make_vec("MudPitEscape-v0", num_envs=4, scenario_ids=SCENARIOS)
+    yield env
+    env.close()
+
+
+def test_make_vec_is_one_batched_jax_env(venv):
+    assert isinstance(venv, MudPitEscapeVectorEnv)  # not a SyncVectorEnv of Python copies
+    assert venv.num_envs == 4
+    assert venv.observation_space.shape == (4, 9) and venv.action_space.shape == (4, 2)
+    assert venv.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
+
+
+def test_vector_env_equals_the_functional_env(venv):
+    """Same starts and actions: the batched step gives the functional step's numbers, env by env."""
+    params = venv.params
+    obs, _ = venv.reset(seed=0, options={"scenario": list(SCENARIOS)})
+    starts = [reset_to(params, i, 0) for i in range(4)]
+    np.testing.assert_allclose(obs, np.stack([np.asarray(o) for o, _ in starts]), atol=1e-6)
+    states = [s for _, s in starts]
+    jstep = jax.jit(step_to)
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        actions = rng.uniform(-1, 1, (4, 2)).astype(np.float32)
+        obs, reward, term, trunc, infos = venv.step(actions)
+        for i in range(4):
+            o, states[i], r, info = jstep(params, states[i], jnp.asarray(actions[i]))
+            np.testing.assert_allclose(obs[i], np.asarray(o), atol=1e-5)
+            assert reward[i] == pytest.approx(float(r), abs=1e-4)
+            assert term[i] == bool(info["terminated"]) and trunc[i] == bool(info["truncated"])
+            assert infos["climb_height"][i] == pytest.approx(float(info["climb_height"]), abs=1e-5)
+        assert infos["_climb_height"].all()
+
+
+def test_vector_env_resets_finished_envs_in_the_same_step(venv):
+    venv.reset(seed=3, options={"scenario": [EASY, HARD, HARD, HARD]})
+    for _ in range(120):
+        obs, _, term, _, infos = venv.step(np.tile([0.0, 1.0], (4, 1)).astype(np.float32))
+        if term[0]:
+            break
+    assert term[0] and infos["success"][0] and not term[1:].any()
+    assert infos["_final_obs"].tolist() == [True, False, False, False]
+    final = infos["final_obs"][0]
+    assert final.shape == (9,) and final[4] > -0.5  # the last observation: r_s far from the centre
+    assert obs[0][4] == pytest.approx(-1.0, abs=0.02)  # the returned one: a fresh start at r_s = 0
+
+
+def test_vector_env_bad_input(venv):
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(4, 2\)"):
+        venv.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="must be finite"):
+        venv.step(np.full((4, 2), np.inf))
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        MudPitEscapeVectorEnv(num_envs=0, scenario_ids=[EASY])
