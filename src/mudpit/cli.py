@@ -190,6 +190,24 @@ def _cmd_validate(args) -> int:
     return 0 if all(r.passed for r in results) else 1
 
 
+def _cmd_rollout(args) -> int:
+    import json
+
+    from mudpit.experiments.rollout import rollout
+
+    result = rollout(args.policy, args.scenario, args.out, seed=args.seed)
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        print(
+            f"{result['policy']} on {result['scenario']}: {result['outcome']} after {result['steps']} steps, "
+            f"return {result['return']:.1f}, highest climb {result['max_climb_height_m']:.2f} m"
+        )
+        for f in result["files"]:
+            print(f"wrote {f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -226,6 +244,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--env", action="store_true", help="also time the full environment (reward, observation)")
     b.add_argument("--json", action="store_true", help="print JSON instead of a table")
     b.set_defaults(func=_cmd_bench)
+
+    ro = sub.add_parser("rollout", help="one episode of a policy: trajectory and Figs. 21-23 style plots")
+    ro.add_argument("--policy", required=True, choices=["random", "heuristic"])
+    ro.add_argument("--scenario", required=True, help="scenario id, e.g. train-mu0.70-b5.0-d0.16")
+    ro.add_argument("--out", required=True, help="output directory")
+    ro.add_argument("--seed", type=int, default=0, help="seed of the policy's randomness (default 0)")
+    ro.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ro.set_defaults(func=_cmd_rollout)
     return parser
 
 

@@ -1,0 +1,207 @@
+"""Episodes of a policy on chosen scenarios: trajectories, their file, and the Figs. 21-23 style plots.
+
+:func:`run_episodes` runs one full episode per requested scenario in a single jitted ``lax.scan`` over
+T_max steps, vmapped over the scenarios. An environment that terminates is frozen there (its later
+steps are masked out by ``alive``), so every trajectory is exactly what one episode of the MDP gave.
+
+``mudpit rollout --policy {random,heuristic} --scenario ID --out DIR`` writes
+
+* ``trajectory.npz`` - plain arrays (no pickles), one row per step: time, action, filtered commands,
+  drum position, yaw, reward and every info entry;
+* ``path3d.png`` - the drum's path over the pit surface (paper Fig. 21 style);
+* ``climb_height.png`` - climb height d - h_sink against time, with the pit depth (Fig. 22 style);
+* ``adhesion_path.png`` - the adhesion met along the path, coloured by adhesion zone (Fig. 23 style).
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.policy import RandomPolicy
+from mudpit.env.functional import ZONES, MudPitEnv, reset_to, step_to
+from mudpit.experiments.io import atomic_write_bytes, save_figure
+from mudpit.terrain.pit import height
+
+POLICIES = {"random": RandomPolicy, "heuristic": RecoveryHeuristic}
+
+
+def make_policy(name: str):
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}")
+    return POLICIES[name]()
+
+
+@functools.partial(jax.jit, static_argnames=("policy",))
+def run_episodes(params, policy, key, scenarios, heading_index=0):
+    """One episode per entry of ``scenarios`` (indices into the bank): a dict of (n, T_max, ...) arrays.
+
+    ``alive[t]`` is True for the steps the episode really took (up to and including the terminal one).
+    """
+
+    def episode(scenario, k):
+        k_init, k_run = jax.random.split(k)
+        obs, state = reset_to(params, scenario, heading_index)
+
+        def body(carry, k_t):
+            obs, state, pstate, done = carry
+            action, pstate_next = policy.act(pstate, obs, k_t, state, params)
+            obs_next, state_next, reward, info = step_to(params, state, action)
+            record = {
+                "alive": ~done,
+                "action": action,
+                "command": state_next.command,
+                "drum_pos": state_next.sensors.drum_pos,
+                "yaw": state_next.sensors.yaw,
+                "obs": obs_next,
+                "reward": reward,
+                **{k: v for k, v in info.items() if k != "final_obs"},
+            }
+            # A finished episode is frozen: the state stops, later records are masked by ``alive``.
+            keep = lambda new, old: jnp.where(done, old, new)  # noqa: E731
+            carry = (
+                keep(obs_next, obs),
+                jax.tree.map(keep, state_next, state),
+                jax.tree.map(keep, pstate_next, pstate),
+                done | info["terminated"] | info["truncated"],
+            )
+            return carry, record
+
+        carry0 = (obs, state, policy.init(k_init), jnp.bool_(False))
+        keys = jax.random.split(k_run, params.config.t_max)
+        _, trajectory = jax.lax.scan(body, carry0, keys)
+        trajectory["start_pos"] = state.sensors.drum_pos
+        return trajectory
+
+    scenarios = jnp.asarray(scenarios, jnp.int32)
+    return jax.vmap(episode)(scenarios, jax.random.split(key, scenarios.shape[0]))
+
+
+def episode_summary(traj: dict, index: int = 0) -> dict:
+    """Outcome of episode ``index`` of a :func:`run_episodes` result (plain Python values)."""
+    alive = np.asarray(traj["alive"][index])
+    steps = int(alive.sum())
+    last = steps - 1
+    return {
+        "steps": steps,
+        "success": bool(traj["success"][index][last]),
+        "failure": bool(traj["failure"][index][last]),
+        "truncated": bool(traj["truncated"][index][last]),
+        "return": float(np.sum(np.asarray(traj["reward"][index]) * alive)),
+        "max_climb_height_m": float(np.max(np.where(alive, traj["climb_height"][index], -np.inf))),
+    }
+
+
+def trajectory_arrays(traj: dict, index: int, dt: float) -> dict[str, np.ndarray]:
+    """Episode ``index`` cut to the steps it took, as NumPy arrays with a time axis (s)."""
+    alive = np.asarray(traj["alive"][index])
+    out = {k: np.asarray(v[index])[alive] for k, v in traj.items() if k not in ("alive", "start_pos")}
+    out["time_s"] = dt * np.arange(1, int(alive.sum()) + 1)
+    out["start_pos"] = np.asarray(traj["start_pos"][index])
+    return out
+
+
+def write_trajectory(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """NPZ of plain arrays (``allow_pickle=False`` readable) plus the metadata as a JSON string array."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, meta_json=np.array(json.dumps(meta)), **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+# ---- figures --------------------------------------------------------------------------------------------
+
+
+def _figure(figsize):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def plot_path_3d(scenario, arrays, path):
+    """Drum path over the pit surface (Fig. 21 style)."""
+    import matplotlib.colors as mcolors
+
+    fig = _figure((6.4, 5.0))
+    # computed_zorder off: the path is drawn over the surface it lies on, not hidden under it
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    reach = max(scenario.a_m, scenario.b_m) * 1.3
+    u = np.linspace(-reach, reach, 81)
+    x, y = np.meshgrid(u, u)
+    z = np.asarray(height(scenario.pit, jnp.stack([x, y], -1)))
+    norm = mcolors.Normalize(-scenario.depth, 0.0)
+    ax.plot_surface(x, y, z, cmap="copper", alpha=0.45, linewidth=0, norm=norm, zorder=1)
+    xyz = np.vstack([arrays["start_pos"][None], arrays["drum_pos"]])
+    ground = np.asarray(height(scenario.pit, jnp.asarray(xyz[:, :2])))
+    ax.plot(xyz[:, 0], xyz[:, 1], ground, color="tab:blue", lw=2.0, label="drum path", zorder=3)
+    ax.scatter(*xyz[0, :2], ground[0], color="k", s=20, label="start", zorder=4)
+    ax.scatter(*xyz[-1, :2], ground[-1], color="tab:red", s=20, label="end", zorder=4)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{scenario.id}: drum path over the pit", fontsize=9)
+    ax.legend(loc="upper left", fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_climb_height(scenario, arrays, outcome: str, path):
+    """Climb height d - h_sink against time, with the rim level d (Fig. 22 style)."""
+    fig = _figure((6.4, 3.6))
+    ax = fig.add_subplot()
+    ax.plot(arrays["time_s"], arrays["climb_height"], color="tab:blue", label="climb height d - h_sink")
+    ax.axhline(scenario.depth, color="k", ls="--", lw=1, label=f"rim, d = {scenario.depth:.2f} m")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("climb height (m)")
+    ax.set_title(f"{scenario.id}: {outcome}", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def plot_adhesion_path(scenario, arrays, path):
+    """Adhesion along the path: the field at the drum and mu_eff, points coloured by zone (Fig. 23)."""
+    fig = _figure((6.4, 3.6))
+    ax = fig.add_subplot()
+    step = np.linalg.norm(
+        np.diff(np.vstack([arrays["start_pos"][None], arrays["drum_pos"]])[:, :2], axis=0), axis=1
+    )
+    s = np.cumsum(step)
+    ax.plot(s, arrays["mu_eff"], color="0.4", lw=1, label="mu_eff (contact patch)")
+    colours = ("tab:red", "tab:orange", "tab:green")
+    for k, name in enumerate(ZONES):
+        sel = arrays["adhesion_zone"] == k
+        ax.scatter(s[sel], arrays["mu_point"][sel], s=8, color=colours[k], label=f"{name} adhesion zone")
+    ax.axhline(scenario.mu_base, color="k", ls=":", lw=1, label=f"mu_base = {scenario.mu_base:.2f}")
+    ax.set_xlabel("distance driven by the drum (m)")
+    ax.set_ylabel("adhesion coefficient")
+    ax.set_title(f"{scenario.id}: adhesion along the path", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def rollout(policy_name: str, scenario_id: str, out_dir, seed: int = 0) -> dict:
+    """Run one episode and write the trajectory and the three figures; returns the summary."""
+    policy = make_policy(policy_name)
+    env = MudPitEnv(scenario_ids=[scenario_id])
+    params = env.default_params
+    traj = run_episodes(params, policy, jax.random.PRNGKey(seed), [0])
+    summary = episode_summary(traj, 0)
+    scenario = params.bank.scenarios[0]
+    arrays = trajectory_arrays(traj, 0, params.config.dt)
+    outcome = "success" if summary["success"] else "failure" if summary["failure"] else "timeout"
+    meta = {"policy": policy_name, "scenario": scenario_id, "seed": seed, "outcome": outcome, **summary}
+    out = Path(out_dir)
+    files = [
+        write_trajectory(out / "trajectory.npz", arrays, meta),
+        plot_path_3d(scenario, arrays, out / "path3d.png"),
+        plot_climb_height(scenario, arrays, outcome, out / "climb_height.png"),
+        plot_adhesion_path(scenario, arrays, out / "adhesion_path.png"),
+    ]
+    return {**meta, "files": [str(f) for f in files]}
