@@ -87,3 +87,45 @@ def simulator_throughput(
 
 def format_results(results) -> list[dict]:
     return [r.as_dict() for r in results]
+
+
+def environment_throughput(n_envs: int, steps: int = 50, seed: int = 0):
+    """Control steps per second of the full environment, ``n_envs`` of them in one vmapped step.
+
+    The same work as :func:`simulator_throughput` plus everything the MDP adds: uniform random actions
+    through the action mapping and the Eq. (11) filter, the simulator step, the TICR reward, the Eq. (7)
+    observation, termination and gymnax's auto-reset, on the interpolation set. The params (bank and
+    settled starts) are an argument of the timed function, as in training, not constants baked into it.
+    """
+    from mudpit.env.functional import MudPitEnv  # the env layer, imported only when it is timed
+
+    env = MudPitEnv("interp")
+    params = env.default_params
+    key = jax.random.PRNGKey(seed)
+    _, state0 = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, n_envs), params)
+    batched_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+    @jax.jit
+    def run(carry, params):
+        def body(c, _):
+            s, k = c
+            k, k_act, k_step = jax.random.split(k, 3)
+            actions = jax.random.uniform(k_act, (n_envs, 2), minval=-1.0, maxval=1.0)
+            s = batched_step(jax.random.split(k_step, n_envs), s, actions, params)[1]
+            return (s, k), None
+
+        return jax.lax.scan(body, carry, None, length=steps)[0]
+
+    compile_s, wall = _time(lambda c: run(c, params), (state0, key), steps)
+    rate = n_envs * steps / wall
+    vehicle = params.vehicle
+    return BenchResult(
+        kind="env",
+        n_envs=n_envs,
+        steps=steps,
+        compile_s=round(compile_s, 2),
+        control_steps_per_s=round(rate, 1),
+        substeps_per_s=round(rate * vehicle.substeps, 1),
+        real_time_factor=round(rate * vehicle.control_dt_s, 1),
+        backend=jax.default_backend(),
+    )
