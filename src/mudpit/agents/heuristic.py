@@ -5,15 +5,17 @@ Three rules:
 1. **Turn toward the gentlest wall.** The pit is an elliptic paraboloid (Eq. 1); its wall is steepest
    on the short axis (2 d / b_m at the rim) and gentlest on the long axis (2 d / a_m). The first attempt
    climbs the wall the machine faces: a turn inside the pit costs the run-up, and the 3.2 m wheelbase
-   bridges a narrow pit, so the straight climb is the one most likely to work (in our simulator it is
-   the better first choice on every sampled training pit). Every retry in a clearly elongated pit
+   bridges a narrow pit, so the straight climb is the one most likely to work (on a 96-pit sample of
+   the training set, turning first never saved a pit that the straight climb lost, and lost several
+   that it won). Every retry in a clearly elongated pit
    (a_m > ``elongation`` b_m) steers for a point beyond one end of the long axis, the ends alternating;
    in a (nearly) round pit all walls are alike and the retries go straight again. Steering is pure
    pursuit: the articulation reference is ``steer_gain`` times the heading error, clipped at the stop.
 2. **Climb at a traction-aware speed.** The speed aimed at grows with the adhesion under the drum,
    from ``v_floor_mps`` at mu_eff <= ``mu_crawl`` to full speed at mu_eff >= ``mu_full``, and is
    approached at most ``accel_mps2``: flooring the throttle from rest on wet clay spins the drum and it
-   digs itself in (slip-sinkage), while a gentle start does not.
+   digs itself in (slip-sinkage; in the simulator a full-speed start bogs down on level ground at
+   mu = 0.35, a 0.6 m/s start does not).
 3. **Back off and retry.** An attempt is given up when the climb height has not grown by
    ``progress_m`` for ``stall_steps`` steps (progress, not the instantaneous speed, because a drum that
    creeps up a wall under full slip is still winning). The machine then reverses for ``backoff_steps``
