@@ -150,12 +150,14 @@ class ContactOutput:
     slip_angle_tan: jax.Array  # (E,) tan of the slip angle, v_y / max(|v_x|, v_eps)
     sinkage: jax.Array  # (E,) depth of the lowest point below the original surface (m)
     dig_target: jax.Array  # (E,) slip-sinkage rut depth the slice is digging towards (m)
-    dig_rate: jax.Array  # (E,) 1/s, speed of approach to dig_target
+    dig_rate: jax.Array  # (E,) 1/s, how fast the rut deepens towards a deeper dig_target
+    travel_rate: jax.Array  # (E,) 1/s, how fast it is left behind (travel over one dig length)
     in_contact: jax.Array  # (E,) bool
-    # Velocity derivative of the ground force, -dF/dv = sum_k c_k e_k e_k^T over the local frame
-    # e_k = (t, l, n): the body integrator treats these dampings implicitly (stiff friction at v -> 0).
-    frame: jax.Array  # (3 axes, 3 components, E): t, l, n
-    damping: jax.Array  # (3, E): c_t, c_l, c_n >= 0 (N s/m)
+    # Velocity derivative of the tangential ground force, -dF/dv = sum_k c_k e_k e_k^T over the ground
+    # plane e_k = (t, l): the integrator treats these dampings implicitly (the slip law is stiff at
+    # v -> 0); the normal direction is soft enough to stay explicit.
+    frame: jax.Array  # (2 axes, 3 components, E): t, l
+    damping: jax.Array  # (2, E): c_t, c_l >= 0 (N s/m)
 
 
 def contact_forces(
@@ -258,9 +260,10 @@ def contact_forces(
     if params.mud:
         dig_target = jnp.maximum(soil_sink, 0.0) * (lyasko_slip_sinkage_factor(jnp.abs(slip)) - 1.0)
         dig_rate = jnp.maximum(jnp.abs(roll), jnp.abs(v_x)) / params.soil.dig_length_m
+        travel_rate = jnp.abs(v_x) / params.soil.dig_length_m
     else:
         dig_target = jnp.zeros_like(depth)
-        dig_rate = jnp.zeros_like(depth)
+        dig_rate = travel_rate = jnp.zeros_like(depth)
     return ContactOutput(
         force=force,
         point=p,
@@ -273,7 +276,8 @@ def contact_forces(
         sinkage=jnp.maximum(depth, 0.0),
         dig_target=dig_target,
         dig_rate=dig_rate,
+        travel_rate=travel_rate,
         in_contact=in_contact,
-        frame=jnp.stack([t, lat, n]),
-        damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref, jnp.where(f_n > 0.0, c_n, 0.0)]),
+        frame=jnp.stack([t, lat]),
+        damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref]),
     )

@@ -26,6 +26,7 @@ from mudpit.vehicle import hydraulics
 from mudpit.vehicle.contact import contact_forces, contact_layout, cross3, static_axle_loads
 from mudpit.vehicle.multibody import (
     contact_damping_matrix,
+    contact_spin_coupling,
     generalised_accelerations,
     quat_from_yaw_pitch_roll,
     quat_integrate,
@@ -254,7 +255,20 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
 
     arms_f = c.point[:, :nf] - s.pos[:, None]
     arms_r = c.point[:, nf:] - pos_r[:, None]
-    du, _ = generalised_accelerations(
+    # Drive speed loops (the pump's slew-limited reference, kinematic split), torque-limited.
+    dp = params.drive
+    slew = dp.reference_slew_mps2 * dt
+    drive_ref = s.drive_ref + jnp.clip(command.speed_mps - s.drive_ref, -slew, slew)
+    ref = _wheel_speed_refs(params, drive_ref, s.delta)
+    t_max, gain = drive_limits(params)
+    t_drive_raw = gain * (ref - s.spin)
+    t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
+    loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
+
+    # Bodies and wheel spins in one linearly-implicit step.
+    wheel_of = jnp.asarray(np.eye(3)[layout.wheel], c.point.dtype)  # (E, 3) one-hot
+    radius = jnp.asarray(layout.radius, c.point.dtype)
+    u_new, spin_delta, _ = generalised_accelerations(
         m_f,
         jnp.asarray(i_f),
         m_r,
@@ -269,26 +283,19 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         jnp.stack([q_delta, q_psi]),
         contact_damping_matrix(arms_f, c.frame[..., :nf], c.damping[:, :nf]),
         contact_damping_matrix(arms_r, c.frame[..., nf:], c.damping[:, nf:]),
+        contact_spin_coupling(arms_f, c.frame[0][:, :nf], c.damping[0, :nf], radius[:nf], wheel_of[:nf]),
+        contact_spin_coupling(arms_r, c.frame[0][:, nf:], c.damping[0, nf:], radius[nf:], wheel_of[nf:]),
+        jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia]),
+        t_drive + per_wheel_sum(params, c.spin_torque),
+        loop_gain + per_wheel_sum(params, c.spin_stiffness),
         dt,
     )
-    u_new = u + dt * du
+    spin = s.spin + spin_delta
 
-    # Wheel spins: drive speed loops + contact torque, linearly-implicit.
-    dp = params.drive
-    slew = dp.reference_slew_mps2 * dt
-    drive_ref = s.drive_ref + jnp.clip(command.speed_mps - s.drive_ref, -slew, slew)
-    ref = _wheel_speed_refs(params, drive_ref, s.delta)
-    t_max, gain = drive_limits(params)
-    inertia = jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia])
-    t_drive_raw = gain * (ref - s.spin)
-    t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
-    loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
-    t_contact = per_wheel_sum(params, c.spin_torque)
-    k_contact = per_wheel_sum(params, c.spin_stiffness)
-    spin = s.spin + dt * (t_drive + t_contact) / (inertia + dt * (loop_gain + k_contact))
-
-    # Slip-sinkage ruts: exact exponential approach to the Lyasko target.
-    dig = c.dig_target + (s.dig - c.dig_target) * jnp.exp(-dt * c.dig_rate)
+    # Slip-sinkage ruts: exact exponential approach to the Lyasko target, deepening as fast as the tread
+    # moves soil, but filling in only as the wheel travels out of its rut (a stalled rut stays dug).
+    rate = jnp.where(c.dig_target > s.dig, c.dig_rate, c.travel_rate)
+    dig = c.dig_target + (s.dig - c.dig_target) * jnp.exp(-dt * rate)
 
     spool, p_a, p_b = hydraulics.hydraulics_step(
         sp,

@@ -135,14 +135,24 @@ def generalised_accelerations(
     wrench_f,
     wrench_r,
     q_joint,
-    damping_f=None,
-    damping_r=None,
-    dt=0.0,
+    damping_f,
+    damping_r,
+    coupling_f,
+    coupling_r,
+    spin_inertia,
+    spin_torque,
+    spin_damping,
+    dt,
 ):
-    """Solve (M + dt D) du = f. ``wrench_b`` = (force at CG, torque about CG) in the world frame; ``q_joint``
-    the generalised forces on (delta, psi) of the internal joint torques; ``damping_b`` the 6 x 6 contact
-    damping of each body, taken implicitly over the step ``dt`` (linearly-implicit Euler in the
-    velocity-dependent contact forces, as MuJoCo's implicit integrators do)."""
+    """One linearly-implicit Euler step of the 8 body speeds and the 3 wheel spins together.
+
+    Solves [[M + dt D, dt K], [dt K^T, I_s + dt C_s]] (du, dspin) = dt (f, T) where ``wrench_b`` are
+    (force at CG, torque about CG) in the world frame, ``q_joint`` the generalised forces on
+    (delta, psi), ``damping_b`` the 6 x 6 contact dampings of each body, ``coupling_b`` (6 x 3) their
+    coupling to the wheel spins through the longitudinal slip, ``spin_damping`` the spins' own (contact
+    and speed-loop) dampings. Treating every velocity-dependent force implicitly, in one system, is what
+    MuJoCo's implicit integrators do: the stiff slip law then neither chatters nor aliases at 10 ms.
+    Returns (new u, new spins, rear angular velocity)."""
     omega_f = u[3:6]
     b_r = rear_twist_map(r_front, r_rear, r1, r2)
     omega_r = b_r[3:] @ u
@@ -150,19 +160,41 @@ def generalised_accelerations(
     i_f = r_front @ inertia_f_body @ r_front.T
     i_r = r_rear @ inertia_r_body @ r_rear.T
 
-    m_body_r = jnp.zeros((6, 6)).at[:3, :3].set(mass_r * jnp.eye(3)).at[3:, 3:].set(i_r)
-    m_mat = b_r.T @ m_body_r @ b_r
-    m_mat = m_mat.at[:3, :3].add(mass_f * jnp.eye(3)).at[3:6, 3:6].add(i_f)
+    v_map, w_map = b_r[:3], b_r[3:]
+    front_block = jnp.block([[mass_f * jnp.eye(3), jnp.zeros((3, 3))], [jnp.zeros((3, 3)), i_f]])
+    front_block = front_block + dt * damping_f
+    m_mat = mass_r * v_map.T @ v_map + w_map.T @ i_r @ w_map + dt * (b_r.T @ damping_r @ b_r)
+    m_mat = m_mat + jnp.pad(front_block, ((0, 2), (0, 2)))
 
     f_front = jnp.concatenate([wrench_f[0], wrench_f[1] - jnp.cross(omega_f, i_f @ omega_f)])
     f_rear = jnp.concatenate(
         [wrench_r[0] - mass_r * c_v, wrench_r[1] - jnp.cross(omega_r, i_r @ omega_r) - i_r @ c_w]
     )
-    rhs = b_r.T @ f_rear
-    rhs = rhs.at[:6].add(f_front).at[6:].add(q_joint)
-    if damping_f is not None:
-        m_mat = m_mat.at[:6, :6].add(dt * damping_f) + dt * (b_r.T @ damping_r @ b_r)
-    return spd_solve(m_mat, rhs), omega_r
+    rhs = b_r.T @ f_rear + jnp.concatenate([f_front, q_joint])
+    k = b_r.T @ coupling_r + jnp.pad(coupling_f, ((0, 2), (0, 0)))  # (8, 3)
+    n = u.shape[0]
+    a = jnp.block([[m_mat, dt * k], [dt * k.T, jnp.diag(spin_inertia + dt * spin_damping)]])
+    delta = spd_solve(a, dt * jnp.concatenate([rhs, spin_torque]))
+    return u + delta[:n], delta[n:], omega_r
+
+
+def contact_spin_coupling(arms, t_axis, c_t, radius, front_wheel_count):
+    """6 x 3 coupling of a body's contacts to the wheel spins: sum_i -c_t R_i g_i e_wheel(i)^T with
+    g_i = (t_i, r_i x t_i); the sliding speed of a slice is t.v - omega R."""
+    g = jnp.concatenate(
+        [
+            t_axis,
+            jnp.stack(
+                [
+                    arms[1] * t_axis[2] - arms[2] * t_axis[1],
+                    arms[2] * t_axis[0] - arms[0] * t_axis[2],
+                    arms[0] * t_axis[1] - arms[1] * t_axis[0],
+                ]
+            ),
+        ]
+    )  # (6, E)
+    weighted = g * (-c_t * radius)
+    return jnp.einsum("ae,ew->aw", weighted, front_wheel_count)
 
 
 def spd_solve(m, b):

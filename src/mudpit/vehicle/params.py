@@ -213,8 +213,8 @@ class VehicleParams:
             raise ValueError(f"drum_slices must be >= 8 (SPEC section 3), got {self.drum_slices}")
         if self.tyre_slices < 1:
             raise ValueError(f"tyre_slices must be >= 1, got {self.tyre_slices}")
-        if not (0.0 < self.physics_dt_s <= 0.01):
-            raise ValueError(f"physics_dt_s must lie in (0, 0.01] s, got {self.physics_dt_s}")
+        if not (0.0 < self.physics_dt_s <= 0.02):
+            raise ValueError(f"physics_dt_s must lie in (0, 0.02] s, got {self.physics_dt_s}")
         ratio = self.control_dt_s / self.physics_dt_s
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError("control_dt_s must be a whole number of physics_dt_s sub-steps")
