@@ -98,6 +98,14 @@ def _build(scenario_set, scenario_ids, config, vehicle, heading_samples, overrid
     return env, env.default_params
 
 
+def _checked_reset_options(options: dict | None) -> dict:
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(RESET_OPTIONS)}")
+    return options
+
+
 class MudPitEscapeEnv(gymnasium.Env):
     """One mud-pit escape episode at a time (Gymnasium API).
 
@@ -131,10 +139,7 @@ class MudPitEscapeEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(RESET_OPTIONS)}")
+        options = _checked_reset_options(options)
         p = self.params
         scenario = _scenario_index(p, options.get("scenario"), self.np_random)
         heading = options.get("heading_index")
@@ -235,10 +240,7 @@ class MudPitEscapeVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(RESET_OPTIONS)}")
+        options = _checked_reset_options(options)
         if seed is None:
             seed = int(self.np_random.integers(2**31))
         self._key = jax.random.PRNGKey(seed)

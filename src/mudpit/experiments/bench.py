@@ -72,15 +72,19 @@ def simulator_throughput(
         return jax.lax.scan(body, (state, key), None, length=steps)[0]
 
     compile_s, wall = _time(run, (state0, jax.random.PRNGKey(seed)), steps)
-    rate = n_envs * steps / wall
+    return _result("sim", n_envs, steps, compile_s, wall, params)
+
+
+def _result(kind: str, n_envs: int, steps: int, compile_s: float, wall_s: float, vehicle: VehicleParams):
+    rate = n_envs * steps / wall_s
     return BenchResult(
-        kind="sim",
+        kind=kind,
         n_envs=n_envs,
         steps=steps,
         compile_s=round(compile_s, 2),
         control_steps_per_s=round(rate, 1),
-        substeps_per_s=round(rate * params.substeps, 1),
-        real_time_factor=round(rate * params.control_dt_s, 1),
+        substeps_per_s=round(rate * vehicle.substeps, 1),
+        real_time_factor=round(rate * vehicle.control_dt_s, 1),
         backend=jax.default_backend(),
     )
 
@@ -117,15 +121,4 @@ def environment_throughput(n_envs: int, steps: int = 50, seed: int = 0):
         return jax.lax.scan(body, carry, None, length=steps)[0]
 
     compile_s, wall = _time(lambda c: run(c, params), (state0, key), steps)
-    rate = n_envs * steps / wall
-    vehicle = params.vehicle
-    return BenchResult(
-        kind="env",
-        n_envs=n_envs,
-        steps=steps,
-        compile_s=round(compile_s, 2),
-        control_steps_per_s=round(rate, 1),
-        substeps_per_s=round(rate * vehicle.substeps, 1),
-        real_time_factor=round(rate * vehicle.control_dt_s, 1),
-        backend=jax.default_backend(),
-    )
+    return _result("env", n_envs, steps, compile_s, wall, params.vehicle)
