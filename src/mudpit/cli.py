@@ -86,7 +86,9 @@ def _cmd_scenarios_constraints(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    """The main job (until training lands): the three sets, their constraints and the typical pits."""
+    """The main job (until training lands): the three sets and their constraints, then the recovery
+    heuristic driving the three typical pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
+    from mudpit.experiments.rollout import rollout
     from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
     from mudpit.terrain.scenarios import get_scenario
 
@@ -94,10 +96,24 @@ def _cmd_run(args) -> int:
     _print_rows("Scenario sets", per_set)
     _print_rows("No-interference boundary d_max(b_m), m", per_bm)
     out = Path(args.out)
+    rows = []
     for sid in ("extrap-mu0.68-b3.3-d0.50", "extrap-mu0.52-b3.3-d0.60", "extrap-mu0.37-b3.3-d0.70"):
         s = get_scenario(sid)
-        for p in (adhesion_maps(s, out / f"{sid}_adhesion.png"), pit_surface(s, out / f"{sid}_pit.png")):
-            print(f"wrote {p}")
+        adhesion_maps(s, out / sid / "adhesion.png")
+        pit_surface(s, out / sid / "pit.png")
+        r = rollout("heuristic", sid, out / sid)
+        rows.append(
+            {
+                "scenario": sid,
+                "outcome": r["outcome"],
+                "steps": r["steps"],
+                "return": round(r["return"], 1),
+                "highest_climb_m": round(r["max_climb_height_m"], 3),
+                "depth_m": s.depth,
+            }
+        )
+    _print_rows("Recovery heuristic on the paper's three typical pits", rows)
+    print(f"figures and trajectories under {out}/")
     return 0
 
 
