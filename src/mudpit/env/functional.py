@@ -57,10 +57,10 @@ from mudpit.env.observation import (
     scenario_observation_bounds,
 )
 from mudpit.env.reward import RewardSignals, RewardState, reward_init, reward_step
-from mudpit.terrain.adhesion import GridSpec, adhesion_at
+from mudpit.terrain.adhesion import adhesion_at
 from mudpit.terrain.pit import elliptic_radius_sq, polar_coordinates
 from mudpit.terrain.scenarios import Scenario, ScenarioBank, build_bank, get_scenario, scenario_set
-from mudpit.vehicle.model import Command, Sensors, Terrain, VehicleState, bank_terrain, init_state, step
+from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, init_state, step
 from mudpit.vehicle.multibody import quat_to_matrix, rear_orientation
 from mudpit.vehicle.params import VehicleParams
 
@@ -79,61 +79,6 @@ ZONE_EDGE = 1.0 / 3.0
 
 @functools.partial(
     jax.tree_util.register_dataclass,
-    data_fields=["mu_base", "mu_offset", "depth", "a_m", "b_m", "sat"],
-    meta_fields=["scenarios", "grid", "rim_fillet"],
-)
-@dataclass(frozen=True)
-class TerrainBank:
-    """A :class:`~mudpit.terrain.scenarios.ScenarioBank` as a pytree: its arrays are leaves (traced,
-    shared under vmap), its scenario list and grid are static."""
-
-    mu_base: jax.Array  # (n,)
-    mu_offset: jax.Array  # (n,)
-    depth: jax.Array  # (n,)
-    a_m: jax.Array  # (n,)
-    b_m: jax.Array  # (n,)
-    sat: jax.Array  # (n, ny + 1, nx + 1)
-    scenarios: tuple[Scenario, ...]
-    grid: GridSpec
-    rim_fillet: float
-
-    @staticmethod
-    def from_bank(bank: ScenarioBank) -> TerrainBank:
-        return TerrainBank(
-            mu_base=bank.mu_base,
-            mu_offset=bank.mu_offset,
-            depth=bank.depth,
-            a_m=bank.a_m,
-            b_m=bank.b_m,
-            sat=bank.sat,
-            scenarios=bank.scenarios,
-            grid=bank.grid,
-            rim_fillet=bank.rim_fillet,
-        )
-
-    def scenario_bank(self) -> ScenarioBank:
-        return ScenarioBank(
-            scenarios=self.scenarios,
-            grid=self.grid,
-            mu_base=self.mu_base,
-            mu_offset=self.mu_offset,
-            depth=self.depth,
-            a_m=self.a_m,
-            b_m=self.b_m,
-            rim_fillet=self.rim_fillet,
-            sat=self.sat,
-        )
-
-    def terrain(self, index) -> Terrain:
-        """Scenario ``index`` (may be traced) as simulator terrain."""
-        return bank_terrain(self.scenario_bank(), index)
-
-    def __len__(self) -> int:
-        return len(self.scenarios)
-
-
-@functools.partial(
-    jax.tree_util.register_dataclass,
     data_fields=["bank", "start_state", "start_sensors"],
     meta_fields=["config", "vehicle", "bounds"],
 )
@@ -142,7 +87,7 @@ class EnvParams:
     """Everything an episode needs besides its state: the scenario bank, the settled starts and the
     (static) coefficients. Build with :func:`make_params`."""
 
-    bank: TerrainBank
+    bank: ScenarioBank
     start_state: VehicleState  # leaves (n_scenarios, n_headings, ...)
     start_sensors: Sensors  # the sensor record of each settled start, same leading axes
     config: EnvConfig
@@ -235,11 +180,11 @@ def heading_offsets(sigma_rad: float, samples: int) -> np.ndarray:
 
 
 @functools.partial(jax.jit, static_argnames=("vehicle",))
-def _settled_starts(bank: TerrainBank, headings: jax.Array, vehicle: VehicleParams):
+def _settled_starts(bank: ScenarioBank, headings: jax.Array, vehicle: VehicleParams):
     """(start state, sensors) of every scenario x heading, leaves (n, K, ...)."""
 
     def one(index, heading):
-        terrain = bank.terrain(index)
+        terrain = bank_terrain(bank, index)
         s = init_state(terrain, vehicle, heading_rad=heading, settle_seconds=SETTLE_SECONDS)
         # One zero-command step more gives the sensor record of the settled machine, i.e. the
         # observation at reset; the clock is set back so that an episode starts at t = 0.
@@ -287,7 +232,7 @@ def make_params(
         raise ValueError(
             f"EnvConfig.dt = {config.dt} s must equal the simulator's control step {vehicle.control_dt_s} s"
         )
-    bank = TerrainBank.from_bank(build_bank(scenarios))
+    bank = build_bank(scenarios)
     offsets = heading_offsets(config.heading_noise_rad, heading_samples)
     headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
     start_state, start_sensors = _settled_starts(bank, headings, vehicle)
@@ -330,7 +275,7 @@ class Measurements:
 def measure(params: EnvParams, scenario, vs: VehicleState, sensors: Sensors) -> Measurements:
     cfg = params.config
     bank = params.bank
-    pit = bank.scenario_bank().pit(scenario)
+    pit = bank.pit(scenario)
     xy = sensors.drum_pos[:2]
     r_s, phi_s = polar_coordinates(xy)
     h_sink = sensors.drum_depth_below_rim
@@ -341,7 +286,7 @@ def measure(params: EnvParams, scenario, vs: VehicleState, sensors: Sensors) -> 
     # The zone is a property of the ground the drum stands on (SPEC 2 defines it on the field mu(x, y)),
     # so it is read from the field at the drum centre, not from the patch-averaged, contact-weighted
     # mu_eff that the observation and reward use.
-    mu_point = adhesion_at(bank.terrain(scenario).field, xy)
+    mu_point = adhesion_at(bank.field(scenario), xy)
     mu_rel = (mu_point - bank.mu_base[scenario]) / cfg.a_perlin
     zone = jnp.where(mu_rel < -ZONE_EDGE, 0, jnp.where(mu_rel > ZONE_EDGE, 2, 1)).astype(jnp.int32)
     tilt = jnp.max(jnp.abs(jnp.stack([sensors.pitch, sensors.roll, sensors.rear_pitch, sensors.rear_roll])))
@@ -443,7 +388,7 @@ def step_to(params: EnvParams, state: EnvState, action) -> tuple[jax.Array, EnvS
     action, valid = check_action(action)
     raw = jnp.stack(map_action(action, cfg))  # Eq. (10)
     command = filter_command(state.command, raw, cfg)  # Eq. (11)
-    terrain = params.bank.terrain(state.scenario)
+    terrain = bank_terrain(params.bank, state.scenario)
     vs, sensors = step(state.vehicle, Command(command[0], command[1]), terrain, params.vehicle)
     m = measure(params, state.scenario, vs, sensors)
     failure = m.rollover | m.nonfinite | ~valid

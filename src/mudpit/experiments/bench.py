@@ -49,16 +49,19 @@ def _time(fn, carry, steps: int):
 def simulator_throughput(
     n_envs: int, steps: int = 50, params: VehicleParams = VehicleParams(), seed: int = 0
 ):
-    """Control steps per second of the bare simulator, ``n_envs`` machines in one vmapped step."""
+    """Control steps per second of the bare simulator, ``n_envs`` machines in one vmapped step.
+
+    The scenario bank is an argument of the timed function (as in training), not a compiled-in constant.
+    """
     bank = build_bank(scenario_set("interp"))
     index = jnp.arange(n_envs) % len(bank)
     init = jax.jit(jax.vmap(lambda i: init_state(bank_terrain(bank, i), params, settle_seconds=0.5)))
     state0 = init(index)
-    batched_step = jax.vmap(lambda s, c, i: step(s, c, bank_terrain(bank, i), params)[0])
 
     @jax.jit
-    def run(carry):
+    def run(carry, bank):
         state, key = carry
+        batched_step = jax.vmap(lambda s, c, i: step(s, c, bank_terrain(bank, i), params)[0])
 
         def body(c, _):
             s, k = c
@@ -71,7 +74,7 @@ def simulator_throughput(
 
         return jax.lax.scan(body, (state, key), None, length=steps)[0]
 
-    compile_s, wall = _time(run, (state0, jax.random.PRNGKey(seed)), steps)
+    compile_s, wall = _time(lambda c: run(c, bank), (state0, jax.random.PRNGKey(seed)), steps)
     return _result("sim", n_envs, steps, compile_s, wall, params)
 
 

@@ -12,11 +12,13 @@ that resetting an environment is an index.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 from dataclasses import asdict, dataclass, fields
 from functools import cache
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -223,12 +225,18 @@ def format_table(scenarios, fmt: str = "csv") -> str:
     return buf.getvalue()
 
 
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["mu_base", "mu_offset", "depth", "a_m", "b_m", "sat"],
+    meta_fields=["scenarios", "grid", "rim_fillet"],
+)
 @dataclass(frozen=True)
 class ScenarioBank:
-    """A whole set as arrays (float32): pit parameters, noise seeds and the adhesion rasters.
+    """A whole set as arrays (float32): pit parameters and the adhesion rasters.
 
-    ``fields(i)`` gives scenario ``i``'s :class:`AdhesionField` and ``pit(i)`` its :class:`PitShape`, both
-    by indexing, so they trace under ``jit``/``vmap`` with ``i`` a traced integer.
+    A pytree (arrays are leaves, the scenario list and grid static), so a bank can be a jit argument
+    and is shared under ``vmap``. ``field(i)`` gives scenario ``i``'s :class:`AdhesionField` and ``pit(i)``
+    its :class:`PitShape`, both by indexing, so they trace with ``i`` a traced integer.
     """
 
     scenarios: tuple[Scenario, ...]
