@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -271,7 +272,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def expose_cpu_cores() -> None:
+    """Show every CPU core to JAX as its own device, before JAX starts.
+
+    XLA runs one device's program on one core; with the cores as devices the benchmarks (and anything
+    else that splits a batch with ``pmap``) use the whole machine. Only the CPU platform reads this
+    flag, so a GPU run is unchanged; a flag the user set already wins."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
+
+
 def main(argv: list[str] | None = None) -> int:
+    expose_cpu_cores()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

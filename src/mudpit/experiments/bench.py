@@ -2,7 +2,8 @@
 
 One control step = 0.1 s of simulated time = ``params.substeps`` physics sub-steps. Each batch size is
 compiled once (the compile time is reported), warmed up, then timed over ``steps`` control steps of
-random commands on the interpolation set.
+random commands on the interpolation set. The batch is split evenly over the local devices with
+``pmap`` (one vmapped program per device): on a CPU that is one per core.
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ class BenchResult:
     substeps_per_s: float
     real_time_factor: float  # simulated seconds per wall second, all environments together
     backend: str
+    devices: int  # local devices (CPU cores or GPUs) the batch was split over
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def _time(fn, carry, steps: int):
+def _time(fn, carry):
     t0 = time.perf_counter()
     carry = fn(carry)
     jax.block_until_ready(carry)
@@ -46,39 +48,53 @@ def _time(fn, carry, steps: int):
     return compile_s, time.perf_counter() - t0
 
 
+def device_split(n_envs: int) -> int:
+    """How many local devices share the batch: all of them when they divide it evenly, else one.
+
+    On a CPU, ``mudpit`` exposes every core as a JAX device (see ``mudpit.cli``): XLA runs one device's
+    program on one core, so ``pmap`` over the cores is what uses the whole machine. On one GPU it is 1.
+    """
+    n = jax.local_device_count()
+    return n if n_envs % n == 0 else 1
+
+
+def _split(tree, n_dev: int):
+    return jax.tree.map(lambda x: x.reshape((n_dev, x.shape[0] // n_dev, *x.shape[1:])), tree)
+
+
 def simulator_throughput(
     n_envs: int, steps: int = 50, params: VehicleParams = VehicleParams(), seed: int = 0
 ):
-    """Control steps per second of the bare simulator, ``n_envs`` machines in one vmapped step.
-
-    The scenario bank is an argument of the timed function (as in training), not a compiled-in constant.
-    """
+    """Control steps per second of the bare simulator, ``n_envs`` machines vmapped (and split over the
+    local devices). The scenario bank is an argument of the timed function (as in training), not a
+    compiled-in constant."""
     bank = build_bank(scenario_set("interp"))
-    index = jnp.arange(n_envs) % len(bank)
-    init = jax.jit(jax.vmap(lambda i: init_state(bank_terrain(bank, i), params, settle_seconds=0.5)))
-    state0 = init(index)
+    n_dev = device_split(n_envs)
+    m = n_envs // n_dev
+    index = _split(jnp.arange(n_envs) % len(bank), n_dev)
+    init = jax.pmap(jax.vmap(lambda i: init_state(bank_terrain(bank, i), params, settle_seconds=0.5)))
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_dev)
 
-    @jax.jit
-    def run(carry, bank):
-        state, key = carry
+    def run(carry, index, bank):
         batched_step = jax.vmap(lambda s, c, i: step(s, c, bank_terrain(bank, i), params)[0])
 
         def body(c, _):
             s, k = c
             k, k1, k2 = jax.random.split(k, 3)
             cmd = Command(
-                steering_wheel_deg=jax.random.uniform(k1, (n_envs,), minval=-1500.0, maxval=1500.0),
-                speed_mps=jax.random.uniform(k2, (n_envs,), minval=-1.0, maxval=1.7),
+                steering_wheel_deg=jax.random.uniform(k1, (m,), minval=-1500.0, maxval=1500.0),
+                speed_mps=jax.random.uniform(k2, (m,), minval=-1.0, maxval=1.7),
             )
             return (batched_step(s, cmd, index), k), None
 
-        return jax.lax.scan(body, (state, key), None, length=steps)[0]
+        return jax.lax.scan(body, carry, None, length=steps)[0]
 
-    compile_s, wall = _time(lambda c: run(c, bank), (state0, jax.random.PRNGKey(seed)), steps)
-    return _result("sim", n_envs, steps, compile_s, wall, params)
+    prun = jax.pmap(run, in_axes=(0, 0, None))
+    compile_s, wall = _time(lambda c: prun(c, index, bank), (init(index), keys))
+    return _result("sim", n_envs, steps, compile_s, wall, params, n_dev)
 
 
-def _result(kind: str, n_envs: int, steps: int, compile_s: float, wall_s: float, vehicle: VehicleParams):
+def _result(kind, n_envs, steps, compile_s, wall_s, vehicle: VehicleParams, n_dev: int):
     rate = n_envs * steps / wall_s
     return BenchResult(
         kind=kind,
@@ -89,6 +105,7 @@ def _result(kind: str, n_envs: int, steps: int, compile_s: float, wall_s: float,
         substeps_per_s=round(rate * vehicle.substeps, 1),
         real_time_factor=round(rate * vehicle.control_dt_s, 1),
         backend=jax.default_backend(),
+        devices=n_dev,
     )
 
 
@@ -97,7 +114,8 @@ def format_results(results) -> list[dict]:
 
 
 def environment_throughput(n_envs: int, steps: int = 50, seed: int = 0):
-    """Control steps per second of the full environment, ``n_envs`` of them in one vmapped step.
+    """Control steps per second of the full environment, ``n_envs`` of them vmapped (and split over the
+    local devices like :func:`simulator_throughput`).
 
     The same work as :func:`simulator_throughput` plus everything the MDP adds: uniform random actions
     through the action mapping and the Eq. (11) filter, the simulator step, the TICR reward, the Eq. (7)
@@ -108,20 +126,23 @@ def environment_throughput(n_envs: int, steps: int = 50, seed: int = 0):
 
     env = MudPitEnv("interp")
     params = env.default_params
+    n_dev = device_split(n_envs)
+    m = n_envs // n_dev
     key = jax.random.PRNGKey(seed)
     _, state0 = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, n_envs), params)
     batched_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
-    @jax.jit
     def run(carry, params):
         def body(c, _):
             s, k = c
             k, k_act, k_step = jax.random.split(k, 3)
-            actions = jax.random.uniform(k_act, (n_envs, 2), minval=-1.0, maxval=1.0)
-            s = batched_step(jax.random.split(k_step, n_envs), s, actions, params)[1]
+            actions = jax.random.uniform(k_act, (m, 2), minval=-1.0, maxval=1.0)
+            s = batched_step(jax.random.split(k_step, m), s, actions, params)[1]
             return (s, k), None
 
         return jax.lax.scan(body, carry, None, length=steps)[0]
 
-    compile_s, wall = _time(lambda c: run(c, params), (state0, key), steps)
-    return _result("env", n_envs, steps, compile_s, wall, params.vehicle)
+    prun = jax.pmap(run, in_axes=(0, None))
+    carry = (_split(state0, n_dev), jax.random.split(key, n_dev))
+    compile_s, wall = _time(lambda c: prun(c, params), carry)
+    return _result("env", n_envs, steps, compile_s, wall, params.vehicle, n_dev)

@@ -118,8 +118,8 @@ def contact_damping_matrix(arms, frame, damping):
         ],
         axis=1,
     )  # (k, 3, E)
-    g = jnp.concatenate([e, moment], axis=1)  # (k, 6, E)
-    return jnp.einsum("kae,kbe,ke->ab", g, g, damping)
+    g = jnp.concatenate([e, moment], axis=1).transpose(1, 0, 2).reshape(6, -1)  # (6, k E)
+    return (g * damping.reshape(-1)) @ g.T
 
 
 def generalised_accelerations(
