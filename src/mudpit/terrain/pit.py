@@ -10,7 +10,6 @@ of query points ``xy[..., 2]``, so they jit and vmap (over points and over scena
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -163,8 +162,3 @@ def long_semi_axis(depth_m, mu_base, b_m, kappa_a: float = 1.0):
     return np.maximum(
         np.asarray(b_m, float), kappa_a * 2.0 * np.asarray(depth_m, float) / np.asarray(mu_base)
     )
-
-
-def with_fillet(pit: PitShape, rim_fillet: float) -> PitShape:
-    """The same pit with another rim fillet (0 gives the exact Eq. 1)."""
-    return dataclasses.replace(pit, rim_fillet=rim_fillet)
