@@ -14,7 +14,7 @@ from mudpit.experiments.rollout import episode_summary, run_episodes
 def heuristic_runs(params):
     chosen = (EASY, EASY_EXTRAP, HARD)
     idx = [SCENARIOS.index(s) for s in chosen]
-    traj = jax.tree.map(np.asarray, run_episodes(params, RecoveryHeuristic(), jax.random.PRNGKey(0), idx))
+    traj = jax.tree.map(np.asarray, run_episodes(params, RecoveryHeuristic(), (), jax.random.PRNGKey(0), idx))
     return {s: (episode_summary(traj, k), {n: v[k] for n, v in traj.items()}) for k, s in enumerate(chosen)}
 
 
@@ -52,17 +52,17 @@ def test_heuristic_backs_off_after_a_stall(params, jreset):
     p = h.init(jax.random.PRNGKey(0))
     act = jax.jit(h.act)
     for _ in range(7):  # the state is frozen, so the climb never grows
-        a, p = act(p, None, jax.random.PRNGKey(0), state, params)
+        a, p = act((), p, None, jax.random.PRNGKey(0), state, params)
     assert int(p.mode) == BACK_OFF and int(p.attempts) == 1 and float(a[1]) < 0.0
 
 
 def test_random_policy_is_uniform_and_keyed():
     pol = RandomPolicy()
     keys = jax.random.split(jax.random.PRNGKey(0), 2000)
-    acts = jax.vmap(lambda k: pol.act(pol.init(k), None, k)[0])(keys)
+    acts = jax.vmap(lambda k: pol.act((), pol.init(k), None, k)[0])(keys)
     acts = np.asarray(acts)
     assert acts.shape == (2000, 2) and np.all(np.abs(acts) <= 1.0)
     assert np.all(np.abs(acts.mean(0)) < 0.06) and np.all(np.abs(acts.std(0) - 1 / np.sqrt(3)) < 0.03)
-    a1 = pol.act((), None, jax.random.PRNGKey(1))[0]
-    a2 = pol.act((), None, jax.random.PRNGKey(2))[0]
+    a1 = pol.act((), (), None, jax.random.PRNGKey(1))[0]
+    a2 = pol.act((), (), None, jax.random.PRNGKey(2))[0]
     assert not np.allclose(a1, a2)

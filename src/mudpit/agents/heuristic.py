@@ -82,7 +82,7 @@ class RecoveryHeuristic:
             attempts=jnp.int32(0),
         )
 
-    def act(self, pstate: HeuristicState, obs, key, env_state, env_params):
+    def act(self, params, pstate: HeuristicState, obs, key, env_state, env_params):
         cfg, bank, sens = env_params.config, env_params.bank, env_state.sensors
         i = env_state.scenario
         a_m, b_m = bank.a_m[i], bank.b_m[i]

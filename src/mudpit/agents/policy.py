@@ -1,9 +1,12 @@
 """The policy interface every controller implements: learned agents and reference controllers alike.
 
-A policy is a frozen (hashable) object with two pure, jittable methods:
+A policy is a static definition plus a parameter pytree, as Brax's ``make_inference_fn(net)(params)``:
+the definition is a frozen (hashable) object, so a jitted rollout can mark it static, while its
+parameters (a learned agent's network weights; ``()`` for a reference controller) are an ordinary
+argument, so one compiled rollout serves every checkpoint. Two pure, jittable methods:
 
 * ``init(key) -> pstate``: its per-episode memory (any pytree; ``()`` for a memoryless policy);
-* ``act(pstate, obs, key, env_state, env_params) -> (action, pstate)``: one normalised action
+* ``act(params, pstate, obs, key, env_state, env_params) -> (action, pstate)``: one normalised action
   a = (a_sw, a_vel) in [-1, 1]^2 (Eqs. 8-9) and the new memory.
 
 Learned agents read only ``obs`` (the Eq. 7 observation); privileged reference controllers (the recovery
@@ -25,7 +28,7 @@ class Policy(Protocol):
     def init(self, key: jax.Array) -> Any: ...
 
     def act(
-        self, pstate: Any, obs: jax.Array, key: jax.Array, env_state, env_params
+        self, params: Any, pstate: Any, obs: jax.Array, key: jax.Array, env_state, env_params
     ) -> tuple[jax.Array, Any]: ...
 
 
@@ -36,5 +39,5 @@ class RandomPolicy:
     def init(self, key: jax.Array) -> tuple:
         return ()
 
-    def act(self, pstate, obs, key, env_state=None, env_params=None):
+    def act(self, params, pstate, obs, key, env_state=None, env_params=None):
         return jax.random.uniform(key, (2,), minval=-1.0, maxval=1.0), pstate

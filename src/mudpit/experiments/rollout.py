@@ -40,8 +40,12 @@ def make_policy(name: str):
 
 
 @functools.partial(jax.jit, static_argnames=("policy",))
-def run_episodes(params, policy, key, scenarios, heading_index=0):
+def run_episodes(params, policy, policy_params, key, scenarios, heading_index=0):
     """One episode per entry of ``scenarios`` (indices into the bank): a dict of (n, T_max, ...) arrays.
+
+    ``policy`` is static (its definition); ``policy_params`` (network weights, ``()`` for a reference
+    controller) and the environment ``params`` are traced arguments, so one compiled rollout serves
+    every checkpoint and every scenario bank of the same shape.
 
     ``alive[t]`` is True for the steps the episode really took (up to and including the terminal one).
     """
@@ -52,7 +56,7 @@ def run_episodes(params, policy, key, scenarios, heading_index=0):
 
         def body(carry, k_t):
             obs, state, pstate, done = carry
-            action, pstate_next = policy.act(pstate, obs, k_t, state, params)
+            action, pstate_next = policy.act(policy_params, pstate, obs, k_t, state, params)
             obs_next, state_next, reward, info = step_to(params, state, action)
             record = {
                 "alive": ~done,
@@ -191,7 +195,7 @@ def rollout(policy_name: str, scenario_id: str, out_dir, seed: int = 0) -> dict:
     policy = make_policy(policy_name)
     env = MudPitEnv(scenario_ids=[scenario_id])
     params = env.default_params
-    traj = run_episodes(params, policy, jax.random.PRNGKey(seed), [0])
+    traj = run_episodes(params, policy, (), jax.random.PRNGKey(seed), [0])
     summary = episode_summary(traj, 0)
     scenario = params.bank.scenarios[0]
     arrays = trajectory_arrays(traj, 0, params.config.dt)
