@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from mudpit.terrain.pit import InclinedPlane
+from mudpit.terrain.scenarios import get_scenario
 from mudpit.vehicle.contact import (
-    bekker_compaction_resistance,
     bekker_normal_force,
     contact_forces,
     contact_layout,
+    deepest_disc_point,
     lyasko_slip_sinkage_factor,
     static_axle_loads,
 )
@@ -24,15 +25,78 @@ def test_layout_resolves_the_drum_into_slices_and_tyres_into_patches():
     np.testing.assert_allclose(lay.slice_width[lay.wheel == 1].sum(), 0.595)
 
 
-def test_bekker_formulas_by_hand():
-    # n = 0.5: W = (2.5/3) b (k_c/b_w + k_phi) sqrt(D) z; R_c = b (k_c/b_w + k_phi) z^1.5 / 1.5
+def test_bekker_normal_force_by_hand():
+    # n = 0.5: W = (2.5/3) b (k_c/b_w + k_phi) sqrt(D) z
     k = 13.19e3 / 2.13 + 692.15e3
     assert float(bekker_normal_force(P, 0.09, 2.13, 2.13, 0.8)) == pytest.approx(
         2.5 / 3 * 2.13 * k * np.sqrt(1.6) * 0.09
     )
-    assert float(bekker_compaction_resistance(P, 0.09, 2.13, 2.13)) == pytest.approx(
-        2.13 * k * 0.09**1.5 / 1.5
+
+
+def _flat_contact(params, depth, dig, velocity=None, spin=None, mu=0.5):
+    """Every slice of the layout at total sinkage ``depth`` over flat ground, its rut dug ``dig``."""
+    lay = contact_layout(params)
+    e = lay.wheel.size
+    centre = jnp.stack([jnp.zeros(e), jnp.zeros(e), jnp.asarray(lay.radius - depth, jnp.float32)])
+    return contact_forces(
+        params,
+        InclinedPlane(0.0, 0.0),
+        centre,
+        jnp.tile(jnp.array([[0.0], [1.0], [0.0]]), (1, e)),
+        jnp.zeros((3, e)) if velocity is None else velocity,
+        jnp.zeros((3, e)),
+        jnp.zeros(e) if spin is None else spin,
+        jnp.full(e, mu),
+        jnp.full(e, dig, jnp.float32),
     )
+
+
+def test_compaction_resistance_is_load_consistent_by_hand():
+    """The drum (D = 1.6 m) at its static soil sinkage z0 = 9 cm, on undisturbed soil and at the bottom of
+    a full-slip rut (Lyasko: total sinkage 4 z0): Bekker's R_c/W = 3/((3 - n)(n + 1)) sqrt(z/D) = 0.8
+    sqrt(z/D) gives 0.19 and 0.38 of the load the slice carries (not 0.19 x 4^1.5 = 1.5)."""
+    drum = contact_layout(P).wheel == 0
+    for total, dig, ratio in (
+        (0.09, 0.0, 0.8 * np.sqrt(0.09 / 1.6)),
+        (0.36, 0.27, 0.8 * np.sqrt(0.36 / 1.6)),
+    ):
+        c = _flat_contact(P, total, dig)
+        fn, res = np.asarray(c.normal_force)[drum], np.asarray(c.resistance)[drum]
+        # the load is the Bekker load of the 9 cm of soil below the rut: 145 kN over the drum
+        assert fn.sum() == pytest.approx(
+            2.5 / 3 * 2.13 * (13.19e3 / 2.13 + 692.15e3) * np.sqrt(1.6) * 0.09, rel=1e-4
+        )
+        np.testing.assert_allclose(res / fn, ratio, rtol=1e-4)
+    assert 0.8 * np.sqrt(0.09 / 1.6) == pytest.approx(0.19, abs=0.005)
+    assert 0.8 * np.sqrt(0.36 / 1.6) == pytest.approx(0.38, abs=0.005)
+
+
+def test_no_resistance_without_load():
+    """A wheel standing in its own rut without touching the soil below it (dig = depth) carries no load
+    and feels no motion resistance, even rolling."""
+    lay = contact_layout(P)
+    e = lay.wheel.size
+    vel = jnp.tile(jnp.array([[1.0], [0.0], [0.0]]), (1, e))
+    c = _flat_contact(P, 0.2, 0.2, velocity=vel, spin=jnp.asarray(1.0 / lay.radius, jnp.float32))
+    assert np.all(np.asarray(c.normal_force) == 0.0) and np.all(np.asarray(c.resistance) == 0.0)
+    np.testing.assert_array_equal(np.asarray(c.force), 0.0)
+
+
+def test_resistance_speed_smoothing_is_handed_to_the_implicit_update():
+    """resistance_damping is -d(resistance force)/dv_x: a finite difference of the longitudinal force
+    at fixed slip (rolling speed moved with v_x) agrees with it."""
+    lay = contact_layout(P)
+    e = lay.wheel.size
+
+    def long_force(v):
+        vel = jnp.tile(jnp.array([[v], [0.0], [0.0]]), (1, e))
+        c = _flat_contact(P, 0.12, 0.0, velocity=vel, spin=jnp.asarray(v / lay.radius, jnp.float32))
+        return np.asarray(c.force[0], np.float64), np.asarray(c.resistance_damping)
+
+    for v in (0.0, 0.03, 0.2):
+        h = 1e-3
+        slope = (long_force(v + h)[0] - long_force(v - h)[0]) / (2 * h)
+        np.testing.assert_allclose(-slope, long_force(v)[1], rtol=0.02)
 
 
 def test_lyasko_slip_sinkage_factor():
@@ -95,3 +159,65 @@ def test_contact_forces_jit_and_vmap():
     )
     fn = np.asarray(f(jnp.array([0.0, 0.05, 0.1])))
     assert np.all(fn[0] == 0.0) and np.all(fn[2] > fn[1]) and np.all(fn[1] > 0.0)
+
+
+def _rim_sweep(scenario_id, true_overlap=0.02, n=61):
+    """Drum slices (R 0.8 m, heading +y) swept across the rim of a pit along its short axis, each held at
+    ``true_overlap`` of vertical overlap found by brute force over its circle (20,001 rim points)."""
+    sc = get_scenario(scenario_id)
+    radius = contact_layout(P).radius[0]
+    y = np.linspace(sc.b_m - 1.2, sc.b_m + 0.8, n)
+    theta = np.linspace(-np.pi / 2, np.pi / 2, 20001)
+    rim_y = y[:, None] + radius * np.sin(theta)
+    z, _ = sc.pit.height_and_gradient(jnp.asarray(np.stack([np.zeros_like(rim_y), rim_y], -1), jnp.float32))
+    centre_z = np.max(np.asarray(z, np.float64) + radius * np.cos(theta), axis=1) - true_overlap
+    centre = jnp.asarray(np.stack([np.zeros(n), y, centre_z]), jnp.float32)
+    axle = jnp.tile(jnp.array([[-1.0], [0.0], [0.0]]), (1, n))  # heading +y: the axle (left) is -x
+    return sc, centre, axle, jnp.full(n, radius, jnp.float32)
+
+
+@pytest.mark.parametrize(
+    "scenario_id, tolerance", [("extrap-mu0.52-b3.3-d1.00", 0.0002), ("train-mu0.35-b1.0-d0.96", 0.0015)]
+)
+def test_disc_contact_finds_the_true_overlap_across_a_pit_rim(scenario_id, tolerance):
+    """At the rim lip a tangent plane extrapolated from one point to another read 5-9 cm for a true 2 cm
+    overlap (and 5x the normal force); the arc search reports the true overlap everywhere, from inside
+    the pit over the rim to the flat beyond it, and never more. The b_m 1.0 m pit has the sharpest rim
+    of the scenario sets (a 62 deg wall)."""
+    sc, centre, axle, radius = _rim_sweep(scenario_id)
+    _, overlap, _ = deepest_disc_point(sc.pit, centre, axle, radius)
+    overlap = np.asarray(overlap)
+    assert overlap.max() <= 0.02 + 1e-5
+    assert overlap.min() >= 0.02 - tolerance
+
+
+def test_rim_sweep_reports_about_2cm_and_the_flat_ground_force():
+    """Through contact_forces, the drum slices of the sweep over extrap-mu0.52-b3.3-d1.00 report a
+    sinkage of about 2 cm (the normal projection of the 2 cm vertical overlap on the wall's slope of at
+    most 0.61, so >= 1.7 cm) and never more normal force than 2 cm on flat ground."""
+    sc, centre, axle, _ = _rim_sweep("extrap-mu0.52-b3.3-d1.00")
+    lay = contact_layout(P)
+    e, n = lay.wheel.size, centre.shape[1]
+    drum = lay.wheel == 0
+
+    def one(c, a):
+        return contact_forces(
+            P,
+            sc.pit,
+            jnp.broadcast_to(c[:, None], (3, e)),
+            jnp.broadcast_to(a[:, None], (3, e)),
+            jnp.zeros((3, e)),
+            jnp.zeros((3, e)),
+            jnp.zeros(e),
+            jnp.full(e, 0.52),
+            jnp.zeros(e),
+        )
+
+    out = jax.vmap(one, in_axes=(1, 1))(centre, axle)
+    sinkage = np.asarray(out.sinkage)[:, drum]
+    fn = np.asarray(out.normal_force)[:, drum].sum(1)
+    flat = _flat_contact(P, 0.02, 0.0)
+    fn_flat = float(np.asarray(flat.normal_force)[drum].sum())
+    assert sinkage.shape == (n, drum.sum())
+    assert sinkage.min() >= 0.017 and sinkage.max() <= 0.02 + 1e-5
+    assert fn.max() <= 1.001 * fn_flat

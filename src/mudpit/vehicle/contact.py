@@ -2,15 +2,20 @@
 
 Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 
-1. terrain query at the disc centre, then at the contact point: height, normal (Eqs. 1-2);
+1. contact point: the point of the disc's rim deepest below the true terrain surface (Eqs. 1-2),
+   searched along its lower arc (:func:`deepest_disc_point`); ground normal there;
 2. local ground frame from the normal and the axle: longitudinal t = axle x n, lateral l = n x t;
 3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
    slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
 4. normal force: Bekker pressure-sinkage of a rigid wheel on the soil below the (dug) rut, plus damping,
    never pulling; or, with the mud model off, an equivalent linear stiffness;
-5. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle);
-6. motion resistance: Bekker compaction resistance of the total sinkage (rigid ground: rolling
-   resistance), opposing the travel direction;
+5. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle).
+   mu_eff is the paper's adhesion coefficient read from the scenario's adhesion map, not a shear
+   strength computed from the clay's cohesion and friction angle (Janosi-Hanamoto/Mohr-Coulomb): the
+   paper defines its terrains by adhesion, and the soil moduli below set sinkage and resistance only;
+6. motion resistance: Bekker compaction resistance, load-consistent (:func:`compaction_resistance`), only
+   while the slice carries load (rigid ground: rolling resistance), opposing the travel direction, and
+   handed to the implicit velocity update with its speed derivative;
 7. slip-sinkage: the rut under a slipping wheel deepens towards Lyasko's z0 (1 + i)/(1 - 0.5 i).
 
 mu_eff per slice is the area-weighted mean adhesion of the cells under its patch (a square of the slice
@@ -78,6 +83,17 @@ def static_axle_loads(params: VehicleParams) -> tuple[float, float]:
     return float(front), float(G * (mf + mr) - front)
 
 
+def drive_tractive_limits(params: VehicleParams) -> tuple[float, float]:
+    """Torque-limited tractive effort at the ground (N) of the drum drive and of the rear axle (both
+    wheels): tractive_fraction x weight, split by ``drive.drum_torque_share`` (None: in proportion to the
+    static axle loads)."""
+    front, rear = static_axle_loads(params)
+    dp = params.drive
+    total = dp.tractive_fraction * (front + rear)
+    share = front / (front + rear) if dp.drum_torque_share is None else dp.drum_torque_share
+    return share * total, (1.0 - share) * total
+
+
 def static_power(z, exponent: float):
     """z ** exponent with the exponent known at trace time (z >= 0); the soil's n = 0.5 gives the
     exponents 1 and 1.5, which are done without a transcendental ``pow``."""
@@ -96,22 +112,41 @@ def lyasko_slip_sinkage_factor(slip):
     return (1.0 + i) / (1.0 - 0.5 * i)
 
 
-def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width, radius):
+def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width, radius, moduli_scale=1.0):
     """Load carried by a rigid-wheel slice at soil sinkage z (Bekker):
-    W = (3 - n)/3 * b (k_c/b_w + k_phi) sqrt(D) z^(n + 1/2)."""
+    W = (3 - n)/3 * b (k_c/b_w + k_phi) sqrt(D) z^(n + 1/2), the moduli times ``moduli_scale``."""
     s = params.soil
     k = s.k_c / wheel_width + s.k_phi
     z = jnp.maximum(sinkage, 0.0)
-    return (3.0 - s.n) / 3.0 * slice_width * k * np.sqrt(2.0 * radius) * static_power(z, s.n + 0.5)
+    coeff = (3.0 - s.n) / 3.0 * slice_width * k * np.sqrt(2.0 * radius)
+    return coeff * moduli_scale * static_power(z, s.n + 0.5)
 
 
-def bekker_compaction_resistance(params: VehicleParams, sinkage, slice_width, wheel_width):
-    """Compaction resistance of a slice at total sinkage z (Bekker):
-    R_c = b (k_c/b_w + k_phi) z^(n+1)/(n+1)."""
+def soil_moduli_scale(params: VehicleParams, mu):
+    """Factor on the Bekker moduli under each slice: ``soil.moduli_scale`` times the wetness link
+    (mu / mu_reference)^mu_softening_exponent (1 with the link off, the default)."""
     s = params.soil
-    k = s.k_c / wheel_width + s.k_phi
-    z = jnp.maximum(sinkage, 0.0)
-    return slice_width * k * static_power(z, s.n + 1.0) / (s.n + 1.0)
+    if s.mu_softening_exponent == 0.0:
+        return jnp.full_like(mu, s.moduli_scale)
+    ratio = jnp.maximum(mu, 1e-3) / s.mu_reference
+    return s.moduli_scale * ratio**s.mu_softening_exponent
+
+
+def compaction_resistance(params: VehicleParams, normal_force, total_sinkage, radius):
+    """Load-consistent compaction resistance of a rigid wheel slice (Bekker; Wong, *Theory of Ground
+    Vehicles*, Sec. 2.4): R_c = W 3/((3 - n)(n + 1)) sqrt(z/D), about 0.8 W sqrt(z/D) for n = 0.5.
+
+    Bekker's two rigid-wheel results, W(z) = (3 - n)/3 b k sqrt(D) z^(n+1/2) and R_c(z) = b k z^(n+1)/(n+1),
+    give this ratio R_c/W for a wheel in equilibrium on uniform soil. Evaluating R_c(z) alone at the
+    total sinkage z (the slip-sinkage rut included) with the undisturbed moduli k would make a drum that
+    has dug to 4 z0 push 8 times the resistance of the same load at z0 (1.5 W at full slip): a deeper rut
+    under the same load means the soil below it is remoulded and weaker, not that it is stiffer. Keeping
+    the ratio and scaling the load actually carried does both right: 0.19 W at the 9 cm static sinkage of
+    the drum, 0.38 W at full slip (4 z0), and no resistance when the slice carries no load.
+    """
+    s = params.soil
+    ratio = 3.0 / ((3.0 - s.n) * (s.n + 1.0))
+    return normal_force * ratio * jnp.sqrt(jnp.maximum(total_sinkage, 0.0) / (2.0 * radius))
 
 
 def soil_stiffness_at_static_load(params: VehicleParams, layout: ContactLayout) -> np.ndarray:
@@ -157,7 +192,79 @@ class ContactOutput:
     # plane e_k = (t, l): the integrator treats these dampings implicitly (the slip law is stiff at
     # v -> 0); the normal direction is soft enough to stay explicit.
     frame: jax.Array  # (2 axes, 3 components, E): t, l
-    damping: jax.Array  # (2, E): c_t, c_l >= 0 (N s/m)
+    damping: jax.Array  # (2, E): c_t, c_l >= 0 (N s/m) of the slip law (couples to the wheel spin)
+    resistance: jax.Array  # (E,) magnitude of the motion resistance (N)
+    # (E,) -d(resistance force)/dv_x >= 0 along t (N s/m): the body sees c_t + this, the spin only c_t
+    resistance_damping: jax.Array
+
+
+#: The contact search along each disc's lower arc: samples over +-60 deg from straight down (the steepest
+#: rim of the scenario sets, b_m 1.0 m / d 0.96 m, has a 62 deg wall, whose smooth part the normal
+#: candidate covers), then bracket halvings around the deepest down to 30/2^4 ~ 2 deg and a parabolic
+#: step. Tested against a brute-force search over the circle at pit rims.
+ARC_HALF_SPAN_RAD = float(np.radians(60.0))
+ARC_SAMPLES = 5
+ARC_REFINEMENTS = 4
+
+
+def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
+    """The point of each thin disc's rim deepest below the ground, and its vertical overlap.
+
+    A thin disc touches the ground in its own plane, where the vertical overlap z_ground(x, y) - z over
+    the rim circle is largest. A tangent plane taken at one point and extrapolated to another is wrong
+    wherever the surface is not one plane: at a pit's rim lip it reads the flat ground beyond the rim
+    under a disc whose lowest point hangs over the wall (5-9 cm for a true 2 cm overlap). So every
+    candidate here is measured on the true surface: the point below the centre along the normal of the
+    ground under the centre (exact on a plane, the usual case), ``ARC_SAMPLES`` points on the lower arc,
+    and around the deepest of those ``ARC_REFINEMENTS`` bracket halvings and a parabolic step. Every
+    candidate lies on the disc, so the overlap is never overestimated.
+
+    centre, axle: (3, E); radius: (E,). Returns (point (3, E), vertical overlap (E,), ground gradient
+    (2, E) at the point).
+    """
+    up = jnp.zeros_like(axle).at[2].set(1.0)
+    down = -unit3(up - dot3(up, axle) * axle)  # straight down within the disc plane
+    forward = cross3(axle, -down)
+
+    def measure(point):
+        """(vertical overlap, ground gradient (2, ...)) of points (3, ...)."""
+        z, g = surface.height_and_gradient(jnp.stack([point[0], point[1]], axis=-1))
+        return z - point[2], jnp.moveaxis(g, -1, 0)
+
+    def on_arc(angle):
+        """Rim points at ``angle`` (K, E) from straight down (+ forward): (3, K, E)."""
+        return centre[:, None] + radius * (jnp.cos(angle) * down[:, None] + jnp.sin(angle) * forward[:, None])
+
+    def overlap_at(angle):
+        return measure(on_arc(angle))[0]
+
+    _, g_centre = measure(centre)
+    n_centre = jnp.stack([-g_centre[0], -g_centre[1], jnp.ones_like(radius)])
+    p_normal = centre - radius * unit3(n_centre - dot3(n_centre, axle) * axle)
+
+    angles = jnp.linspace(-ARC_HALF_SPAN_RAD, ARC_HALF_SPAN_RAD, ARC_SAMPLES, dtype=centre.dtype)
+    samples = overlap_at(angles[:, None])
+    angle = angles[jnp.argmax(samples, axis=0)]
+    best = jnp.max(samples, axis=0)
+    h = 2.0 * ARC_HALF_SPAN_RAD / (ARC_SAMPLES - 1)
+    for _ in range(ARC_REFINEMENTS):
+        h = 0.5 * h
+        lo_hi = overlap_at(jnp.stack([angle - h, angle + h]))
+        lo, hi = lo_hi[0], lo_hi[1]
+        curvature = lo - 2.0 * best + hi  # of the last bracket, for the parabolic step
+        centre_of_bracket = angle
+        angle = jnp.where((lo > best) & (lo >= hi), angle - h, jnp.where(hi > best, angle + h, angle))
+        best = jnp.maximum(best, jnp.maximum(lo, hi))
+    step = jnp.where(curvature < 0.0, 0.5 * h * (lo - hi) / jnp.minimum(curvature, -1e-12), 0.0)
+    vertex = centre_of_bracket + jnp.clip(step, -h, h)
+    candidates = jnp.stack([p_normal, on_arc(angle[None])[:, 0], on_arc(vertex[None])[:, 0]], axis=1)
+    overlap, grad = measure(candidates)  # (3 candidates, E), (2, 3, E)
+    chosen = jnp.arange(3)[:, None] == jnp.argmax(overlap, axis=0)  # (3, E) one-hot
+
+    def choose(x):
+        return jnp.sum(jnp.where(chosen, x, 0.0), axis=-2)
+
+    return choose(candidates), choose(overlap), choose(grad)
 
 
 def contact_forces(
@@ -182,23 +289,10 @@ def contact_forces(
     """
     layout = contact_layout(params)
     radius = jnp.asarray(layout.radius, centre.dtype)
-
-    def ground_frame(x, y):
-        z, g = surface.height_and_gradient(jnp.stack([x, y], axis=-1))
-        n = jnp.stack([-g[..., 0], -g[..., 1], jnp.ones_like(z)])
-        return z, n / jnp.sqrt(dot3(n, n))
-
-    def lowest_point(n):
-        down = -unit3(n - dot3(n, axle) * axle)
-        return centre + radius * down
-
-    _, n = ground_frame(centre[0], centre[1])
-    q = lowest_point(n)
-    z_q, n = ground_frame(q[0], q[1])  # re-query where the disc actually touches
-    p = lowest_point(n)
-    # Ground under p: the tangent plane at q (first order in the small shift from q to p).
-    ground_z = z_q - (n[0] * (p[0] - q[0]) + n[1] * (p[1] - q[1])) / n[2]
-    depth = (ground_z - p[2]) * n[2]  # penetration along the normal
+    p, overlap, grad = deepest_disc_point(surface, centre, axle, radius)
+    n = jnp.stack([-grad[0], -grad[1], jnp.ones_like(overlap)])
+    n = n / jnp.sqrt(dot3(n, n))
+    depth = overlap * n[2]  # penetration along the normal (the local surface as its tangent plane)
     in_contact = depth > 0.0
 
     t = unit3(cross3(axle, n))
@@ -210,10 +304,12 @@ def contact_forces(
     static = layout.static_load
     if params.mud:
         soil_sink = depth - dig
+        scale = soil_moduli_scale(params, mu)
         f_elastic = bekker_normal_force(
-            params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius
+            params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius, scale
         )
-        k_eff = soil_stiffness_at_static_load(params, layout)
+        # Secant stiffness at the static load scales as moduli_scale^(1/(n + 1/2)); damping as its root.
+        k_eff = soil_stiffness_at_static_load(params, layout) * scale ** (1.0 / (params.soil.n + 0.5))
         zeta = params.soil.damping_ratio
     else:
         soil_sink = depth
@@ -224,7 +320,7 @@ def contact_forces(
         )
         f_elastic = k_eff * jnp.maximum(depth, 0.0)
         zeta = params.rigid.damping_ratio
-    c_n = jnp.asarray(2.0 * zeta * np.sqrt(k_eff * static / G), centre.dtype)
+    c_n = (2.0 * zeta * jnp.sqrt(k_eff * static / G)).astype(centre.dtype)
     f_n = jnp.where(soil_sink > 0.0, jnp.maximum(f_elastic - c_n * v_n, 0.0), 0.0)
 
     # Tangential force: saturating in the combined slip, inside the friction circle mu F_n.
@@ -245,15 +341,17 @@ def contact_forces(
     spin_torque = -f_x * radius
     spin_stiffness = -(radius**2) * dfx_dsx / v_ref
 
-    # Motion resistance, opposing travel.
+    # Motion resistance, opposing travel, only under load. Its sign is smoothed over a small speed v_s:
+    # -R v_x / sqrt(v_x^2 + v_s^2) is a damper of R / v_s near rest, stiff enough to alias at 10 ms in a
+    # dug-in stall, so its speed derivative joins the implicit velocity update (``resistance_damping``).
     if params.mud:
-        resistance = bekker_compaction_resistance(
-            params, jnp.maximum(depth, 0.0), layout.slice_width, layout.wheel_width
-        )
-        resistance = jnp.where(in_contact, resistance, 0.0)
+        resistance = compaction_resistance(params, f_n, depth, radius)
     else:
         resistance = params.rigid.rolling_resistance * f_n
-    f_long = f_x - resistance * v_x / jnp.sqrt(v_x**2 + tr.resistance_sign_speed_mps**2)
+    v_s = tr.resistance_sign_speed_mps
+    inv_speed = 1.0 / jnp.sqrt(v_x**2 + v_s**2)
+    f_long = f_x - resistance * v_x * inv_speed
+    resistance_damping = resistance * v_s**2 * inv_speed**3
 
     force = f_n * n + f_long * t + f_y * lat
     slip = -s_x
@@ -280,4 +378,6 @@ def contact_forces(
         in_contact=in_contact,
         frame=jnp.stack([t, lat]),
         damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref]),
+        resistance=resistance,
+        resistance_damping=resistance_damping,
     )

@@ -23,7 +23,7 @@ import numpy as np
 from mudpit.terrain.adhesion import AdhesionField, patch_mean
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
-from mudpit.vehicle.contact import contact_forces, contact_layout, cross3, static_axle_loads
+from mudpit.vehicle.contact import contact_forces, contact_layout, cross3, drive_tractive_limits
 from mudpit.vehicle.multibody import (
     contact_damping_matrix,
     contact_spin_coupling,
@@ -201,10 +201,10 @@ def _wheel_speed_refs(params: VehicleParams, speed, delta):
 def drive_limits(params: VehicleParams):
     """Torque limits (N m) and speed-loop gains (N m s/rad) of drum, rear left, rear right drives."""
     dp = params.drive
-    front, rear = static_axle_loads(params)
+    drum, rear = drive_tractive_limits(params)
     layout = contact_layout(params)
     radius = np.array([layout.radius[0], layout.radius[-1], layout.radius[-1]])
-    t_max = dp.tractive_fraction * np.array([front, 0.5 * rear, 0.5 * rear]) * radius
+    t_max = np.array([drum, 0.5 * rear, 0.5 * rear]) * radius
     gain = t_max * radius / dp.speed_error_at_limit_mps
     return jnp.asarray(t_max, jnp.float32), jnp.asarray(gain, jnp.float32)
 
@@ -268,6 +268,7 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
     # Bodies and wheel spins in one linearly-implicit step.
     wheel_of = jnp.asarray(np.eye(3)[layout.wheel], c.point.dtype)  # (E, 3) one-hot
     radius = jnp.asarray(layout.radius, c.point.dtype)
+    body_damping = c.damping.at[0].add(c.resistance_damping)
     u_new, spin_delta, _ = generalised_accelerations(
         m_f,
         jnp.asarray(i_f),
@@ -281,8 +282,8 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         wrench_f,
         wrench_r,
         jnp.stack([q_delta, q_psi]),
-        contact_damping_matrix(arms_f, c.frame[..., :nf], c.damping[:, :nf]),
-        contact_damping_matrix(arms_r, c.frame[..., nf:], c.damping[:, nf:]),
+        contact_damping_matrix(arms_f, c.frame[..., :nf], body_damping[:, :nf]),
+        contact_damping_matrix(arms_r, c.frame[..., nf:], body_damping[:, nf:]),
         contact_spin_coupling(arms_f, c.frame[0][:, :nf], c.damping[0, :nf], radius[:nf], wheel_of[:nf]),
         contact_spin_coupling(arms_r, c.frame[0][:, nf:], c.damping[0, nf:], radius[nf:], wheel_of[nf:]),
         jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia]),

@@ -45,6 +45,32 @@ class SoilParams:
     # Vertical damping of the soil contact, as a fraction of critical for the machine on flat ground:
     # wet clay is strongly dissipative (plastic); 0.5 keeps settling quick and free of bounce.
     damping_ratio: float = 0.5
+    # Calibration knobs (defaults: the literature clay above, unchanged).
+    # Factor on both moduli, range [0.5, 2]. With n = 0.5 the static sinkage goes as 1/moduli_scale, so
+    # the range spans a 4.5-18 cm static drum sinkage and (Bekker, 0.8 sqrt(z0/D)) a rolling
+    # resistance of 0.13-0.27 of the load: firm-wet to very soft clay sites.
+    moduli_scale: float = 1.0
+    # Optional monotone link between adhesion and soil strength: wetter clay is both more slippery and
+    # softer (moisture lowers cohesion, friction angle and the Bekker moduli together; Wong, Ch. 2).
+    # The moduli under a slice are scaled by (mu_eff / mu_reference)^mu_softening_exponent; 0 turns the
+    # link off (default). Range [0, 2]: at 2, mu_eff 0.37 / 0.68 gives 0.51x / 1.71x the moduli of
+    # mu_reference, the middle adhesion level of Tables 7-8.
+    mu_softening_exponent: float = 0.0
+    mu_reference: float = 0.52
+
+    def __post_init__(self):
+        if not self.n > 0.0 or not self.k_c >= 0.0 or not self.k_phi > 0.0:
+            raise ValueError(f"soil moduli must be positive (n, k_phi > 0, k_c >= 0), got {self}")
+        if not 0.5 <= self.moduli_scale <= 2.0:
+            raise ValueError(
+                f"soil.moduli_scale must lie in its physical range [0.5, 2], got {self.moduli_scale}"
+            )
+        if not 0.0 <= self.mu_softening_exponent <= 2.0:
+            raise ValueError(
+                f"soil.mu_softening_exponent must lie in [0, 2], got {self.mu_softening_exponent}"
+            )
+        if not self.mu_reference > 0.0:
+            raise ValueError(f"soil.mu_reference must be positive, got {self.mu_reference}")
 
 
 @dataclass(frozen=True)
@@ -59,7 +85,13 @@ class RigidGroundParams:
 
 @dataclass(frozen=True)
 class TractionParams:
-    """Tangential contact force: saturating in the combined slip, bounded by the friction circle."""
+    """Tangential contact force: saturating in the combined slip, bounded by the friction circle.
+
+    The friction limit is mu_eff F_n with mu_eff the paper's adhesion coefficient, read from the
+    scenario's adhesion map (Section 2.3), not the clay's own shear strength c A + W tan(phi)
+    (Janosi-Hanamoto with Mohr-Coulomb): the paper specifies its terrains by adhesion, so adhesion is
+    what sets traction here. The soil moduli (:class:`SoilParams`) set sinkage and motion resistance only.
+    """
 
     # F = mu_eff F_n (1 - exp(-s / s0)). Janosi-Hanamoto shear with K ~ 2.5 cm over a ~0.4 m contact
     # reaches 63 % of its limit near 10 % slip.
@@ -79,7 +111,14 @@ class DriveParams:
     # Torque limits from the relief pressure, as a fraction of each drive's static axle load times its
     # radius: 0.45 gives a maximum tractive effort of 0.45 of the weight, what the 45 % rated gradeability
     # of 20-t single-drum rollers (40-50 %, on firm ground with rolling resistance ~0.03) needs.
+    # Calibration range [0.30, 0.60]: rated gradeabilities of this class run from about 30 % to 60 %.
     tractive_fraction: float = 0.45
+    # Share of the total torque-limited tractive effort (tractive_fraction x weight) carried by the drum
+    # drive; the rest is split evenly between the rear wheels. None (default): each drive in proportion
+    # to its static axle load (0.65 to the drum), i.e. every drive at tractive_fraction of its own load.
+    # Calibration range [0.25, 0.75]: the split is set by the motors' displacements, and both drives of
+    # these machines are sized to move it alone on firm ground.
+    drum_torque_share: float | None = None
     # Speed-loop gain: the torque limit is reached at 0.1 m/s of rolling-speed error, i.e. the drive
     # behaves like the stiff flow-controlled hydrostatic circuit it is.
     speed_error_at_limit_mps: float = 0.1
@@ -93,6 +132,16 @@ class DriveParams:
     # Electronic differential: each drive's speed reference follows articulated-vehicle kinematics, so
     # turning does not make the motors fight each other (as flow dividers do on real machines).
     kinematic_speed_split: bool = True
+
+    def __post_init__(self):
+        if not 0.30 <= self.tractive_fraction <= 0.60:
+            raise ValueError(
+                f"drive.tractive_fraction must lie in its range [0.30, 0.60], got {self.tractive_fraction}"
+            )
+        if self.drum_torque_share is not None and not 0.25 <= self.drum_torque_share <= 0.75:
+            raise ValueError(
+                f"drive.drum_torque_share must be None or lie in [0.25, 0.75], got {self.drum_torque_share}"
+            )
 
 
 @dataclass(frozen=True)
