@@ -20,7 +20,7 @@ from mudpit.experiments.simulate import constant_commands, rollout, settled, uni
 from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M
 from mudpit.terrain.pit import max_climb_height
 from mudpit.terrain.scenarios import build_bank, get_scenario, scenario_set
-from mudpit.vehicle.contact import static_axle_loads
+from mudpit.vehicle.contact import drive_tractive_limits, static_axle_loads
 from mudpit.vehicle.model import Command, bank_terrain, init_state, step
 from mudpit.vehicle.params import G, VehicleParams
 
@@ -190,8 +190,7 @@ def traction_grade_limit_deg(params: VehicleParams, mu: float) -> float:
     m_f, cg_f, _ = params.front_body
     m_r, cg_r, _ = params.rear_body
     h_cg = (m_f * cg_f[2] + m_r * cg_r[2]) / (m_f + m_r)
-    cap_front = params.drive.tractive_fraction * front0
-    cap_rear = params.drive.tractive_fraction * rear0
+    cap_front, cap_rear = drive_tractive_limits(params)
     f = params.rigid.rolling_resistance
     theta = np.radians(np.linspace(0.0, 45.0, 45001))
     transfer = weight * np.sin(theta) * h_cg / WHEELBASE_M
@@ -357,12 +356,14 @@ def check_rigid_climbs_and_sinkage(params: VehicleParams = VehicleParams()) -> C
 
 
 # ----- outcome map ----------------------------------------------------------------------------------
-#: The paper's capability boundaries of its best policy (Section 4.5.2, Tables 7-8 and the text for
-#: b_m 4.8): deepest escaped pit per (b_m, mu_base), m.
+#: The paper's capability boundaries of its best policy (Section 4.5.2): deepest escaped pit per
+#: (b_m, mu_base), m, from Tables 7-8 and, for b_m 4.8 m, the text (which gives no mu 0.52 value).
 PAPER_BOUNDARIES = {
     (1.8, 0.37): 0.42,
+    (1.8, 0.52): 0.50,
     (1.8, 0.68): 0.60,
     (3.3, 0.37): 0.50,
+    (3.3, 0.52): 0.60,
     (3.3, 0.68): 0.70,
     (4.8, 0.37): 0.70,
     (4.8, 0.68): 0.82,
@@ -371,10 +372,13 @@ PAPER_BOUNDARIES = {
 
 def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp", "extrap")) -> dict:
     """Straight full-speed climbs over whole sets, short axis (heading +y) and long axis (heading +x),
-    beside the Eq. (3) point-contact prediction (escape iff h_max(phi) >= d with mu_base)."""
+    beside the Eq. (3) point-contact prediction (escape iff h_max(phi) >= d with mu_base).
+
+    The paper's policy could leave a pit by either axis, so the comparison with its boundaries counts a
+    pit as escaped by the straight climb if either axis escapes it."""
     scenarios = [s for name in sets for s in scenario_set(name)]
     rows = {
-        s.id: {"id": s.id, "mu_base": s.mu_base, "b_m": s.b_m, "a_m": s.a_m, "depth": s.depth}
+        s.id: {"id": s.id, "set": s.set, "mu_base": s.mu_base, "b_m": s.b_m, "a_m": s.a_m, "depth": s.depth}
         for s in scenarios
     }
     for axis, heading in (("short", np.pi / 2), ("long", 0.0)):
@@ -384,23 +388,38 @@ def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp"
             row[f"{axis}_max_climb_m"] = r["max_climb_m"]
             row[f"{axis}_escape_time_s"] = r["escape_time_s"]
     for s in scenarios:
+        row = rows[s.id]
+        row["either_escaped"] = row["short_escaped"] or row["long_escaped"]
         for axis, phi in (("short", 0.0), ("long", np.pi / 2)):
-            rows[s.id][f"{axis}_eq3_escapes"] = bool(
-                float(max_climb_height(s.pit, s.mu_base, phi)) >= s.depth
-            )
+            row[f"{axis}_eq3_escapes"] = bool(float(max_climb_height(s.pit, s.mu_base, phi)) >= s.depth)
     boundary = []
     for (b, mu), d_paper in PAPER_BOUNDARIES.items():
-        escaped = [
-            r["depth"] for r in rows.values() if r["b_m"] == b and r["mu_base"] == mu and r["short_escaped"]
-        ]
-        d_sim = max(escaped) if escaped else 0.0
+        cell = [r for r in rows.values() if r["b_m"] == b and r["mu_base"] == mu]
+        deepest = {
+            axis: max([r["depth"] for r in cell if r[f"{axis}_escaped"]], default=0.0)
+            for axis in ("short", "long", "either")
+        }
         boundary.append(
             {
                 "b_m": b,
                 "mu_base": mu,
                 "paper_deepest_escape_m": d_paper,
-                "straight_climb_deepest_escape_m": d_sim,
-                "beats_paper": d_sim > d_paper,
+                "straight_short_axis_deepest_escape_m": deepest["short"],
+                "straight_long_axis_deepest_escape_m": deepest["long"],
+                "straight_deepest_escape_m": deepest["either"],
+                "beats_paper": deepest["either"] > d_paper,
             }
         )
-    return {"rows": list(rows.values()), "paper_boundary_comparison": boundary}
+    success_rate = [
+        {
+            "set": name,
+            "scenarios": len(members),
+            **{
+                f"{axis}_axis_sr_pct": round(100.0 * np.mean([r[f"{axis}_escaped"] for r in members]), 2)
+                for axis in ("short", "long", "either")
+            },
+        }
+        for name in sets
+        for members in [[r for r in rows.values() if r["set"] == name]]
+    ]
+    return {"rows": list(rows.values()), "paper_boundary_comparison": boundary, "success_rate": success_rate}
