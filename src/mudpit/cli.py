@@ -194,7 +194,11 @@ def _cmd_validate(args) -> int:
     if args.json:
         print(
             json.dumps(
-                {"checks": summaries, "paper_boundary_comparison": outcome["paper_boundary_comparison"]},
+                {
+                    "checks": summaries,
+                    "paper_boundary_comparison": outcome["paper_boundary_comparison"],
+                    "success_rate": outcome["success_rate"],
+                },
                 indent=1,
             )
         )
@@ -203,6 +207,7 @@ def _cmd_validate(args) -> int:
             "Straight full-speed climb vs the paper's capability boundaries",
             outcome["paper_boundary_comparison"],
         )
+        _print_rows("Straight full-speed climb: success rate per set and axis", outcome["success_rate"])
         print(f"wrote {out}/validation.json, s_manoeuvre.png, straight_climb_outcome_map.json/.png")
     return 0 if all(r.passed for r in results) else 1
 
