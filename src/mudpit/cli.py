@@ -91,14 +91,14 @@ def _cmd_run(args) -> int:
     heuristic driving the three typical pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
     from mudpit.experiments.rollout import rollout
     from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
-    from mudpit.terrain.scenarios import get_scenario
+    from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, get_scenario
 
     per_bm, per_set = constraints_report()
     _print_rows("Scenario sets", per_set)
     _print_rows("No-interference boundary d_max(b_m), m", per_bm)
     out = Path(args.out)
     rows = []
-    for sid in ("extrap-mu0.68-b3.3-d0.50", "extrap-mu0.52-b3.3-d0.60", "extrap-mu0.37-b3.3-d0.70"):
+    for sid in TYPICAL_SCENARIOS.values():
         s = get_scenario(sid)
         adhesion_maps(s, out / sid / "adhesion.png")
         pit_surface(s, out / sid / "pit.png")
@@ -226,6 +226,10 @@ def _cmd_rollout(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # choice lists come from the code that owns them
+    from mudpit.experiments.rollout import POLICIES
+    from mudpit.terrain.scenarios import SET_NAMES, TABLE_FORMATS
+
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -239,8 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
     kappa.add_argument("--kappa-a", type=float, default=1.0, help="a_m margin over Eq. (4) (default 1.0)")
 
     ls = sc_sub.add_parser("list", parents=[kappa], help="one row per scenario")
-    ls.add_argument("--set", required=True, choices=["train", "interp", "extrap"])
-    ls.add_argument("--format", default="csv", choices=["csv", "json"])
+    ls.add_argument("--set", required=True, choices=SET_NAMES)
+    ls.add_argument("--format", default="csv", choices=TABLE_FORMATS)
     ls.set_defaults(func=_cmd_scenarios_list)
 
     show = sc_sub.add_parser("show", parents=[kappa], help="Fig. 5 and Fig. 7 style figures of one scenario")
@@ -263,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_bench)
 
     ro = sub.add_parser("rollout", help="one episode of a policy: trajectory and Figs. 21-23 style plots")
-    ro.add_argument("--policy", required=True, choices=["random", "heuristic"])
+    ro.add_argument("--policy", required=True, choices=tuple(POLICIES))
     ro.add_argument("--scenario", required=True, help="scenario id, e.g. train-mu0.70-b5.0-d0.16")
     ro.add_argument("--out", required=True, help="output directory")
     ro.add_argument("--seed", type=int, default=0, help="seed of the policy's randomness (default 0)")

@@ -50,27 +50,30 @@ def test_action_is_valid_checks_the_shape():
 
 def test_smoothing_factor_is_dt_over_tf_plus_dt():
     assert smoothing_factor(CFG) == pytest.approx(0.1 / 0.4)  # 0.25
-    assert previous_weight(CFG) == pytest.approx(0.25)  # paper form: k_A on the previous value
-    tc = EnvConfig(filter_form="time_constant")
-    assert previous_weight(tc) == pytest.approx(0.75)
+    assert previous_weight(CFG) == pytest.approx(0.75)  # textbook form: 1 - k_A on the previous value
+    printed = EnvConfig(filter_form="printed")
+    assert previous_weight(printed) == pytest.approx(0.25)
     assert smoothing_factor(EnvConfig(t_f=0.0)) == 1.0
 
 
-def test_filter_eq11_as_printed():
-    # filtered_t = k_A filtered_{t-1} + (1 - k_A) raw_t with k_A = 0.25:
-    # theta: 0.25 * 100 + 0.75 * 200 = 175; v: 0.25 * 1.0 + 0.75 * 0.0 = 0.25
+def test_filter_eq11_textbook_default_and_printed_option():
+    # textbook: filtered_t = (1 - k_A) filtered_{t-1} + k_A raw_t with k_A = 0.25:
+    # theta: 0.75 * 100 + 0.25 * 200 = 125; v: 0.75 * 1.0 + 0.25 * 0.0 = 0.75
     out = filter_command((jnp.float32(100.0), jnp.float32(1.0)), (jnp.float32(200.0), jnp.float32(0.0)), CFG)
-    assert float(out[0]) == pytest.approx(175.0) and float(out[1]) == pytest.approx(0.25)
-    # the conventional lag: 0.75 * 100 + 0.25 * 200 = 125; 0.75 * 1.0 = 0.75
-    tc = EnvConfig(filter_form="time_constant")
-    out = filter_command(jnp.array([100.0, 1.0]), jnp.array([200.0, 0.0]), tc)
-    np.testing.assert_allclose(out, [125.0, 0.75], rtol=1e-6)
+    assert float(out[0]) == pytest.approx(125.0) and float(out[1]) == pytest.approx(0.75)
+    # Eq. (11) as printed: 0.25 * 100 + 0.75 * 200 = 175; 0.25 * 1.0 = 0.25
+    printed = EnvConfig(filter_form="printed")
+    out = filter_command(jnp.array([100.0, 1.0]), jnp.array([200.0, 0.0]), printed)
+    np.testing.assert_allclose(out, [175.0, 0.25], rtol=1e-6)
 
 
-def test_filter_step_response_converges_geometrically():
-    # unit step from 0: after n steps 1 - w^n, w = previous weight (0.25 paper, 0.75 time-constant)
-    for cfg, w in ((CFG, 0.25), (EnvConfig(filter_form="time_constant"), 0.75)):
+def test_filter_time_constant_is_t_f_only_in_the_textbook_form():
+    """A unit step from 0 gives 1 - w^n after n steps; the textbook form's time constant (the time to
+    1 - 1/e) is about T_f = 0.3 s, the printed form's -dt / ln(0.25) = 0.07 s."""
+    for cfg, w in ((CFG, 0.75), (EnvConfig(filter_form="printed"), 0.25)):
         y = jnp.float32(0.0)
         for n in range(1, 6):
             y = filter_command(y, jnp.float32(1.0), cfg)
             assert float(y) == pytest.approx(1.0 - w**n, rel=1e-6)
+    assert -CFG.dt / np.log(0.75) == pytest.approx(CFG.t_f, rel=0.2)  # 0.35 s
+    assert -CFG.dt / np.log(0.25) == pytest.approx(0.072, abs=0.001)

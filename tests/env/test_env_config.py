@@ -14,7 +14,8 @@ def test_defaults_are_the_documented_values():
     assert (cfg.mu_min, cfg.mu_max) == (0.35, 0.70)
     assert cfg.alpha_d + cfg.beta_d == pytest.approx(1.0)
     assert 0.0 < cfg.k_t < 1.0 and 0.0 < cfg.eta_mu < 1.0
-    assert (cfg.success_mode, cfg.observation, cfg.filter_form) == ("rim", "paper", "paper")
+    assert (cfg.success_mode, cfg.observation, cfg.filter_form) == ("rim", "paper", "textbook")
+    assert (cfg.timeout, cfg.failure_charge) == ("terminate", "forfeit")
     assert cfg.v_max_mps == pytest.approx(1.667)  # max(V_max,f = 1.667, V_max,b = 1.0)
     assert cfg.rollover_limit_rad == pytest.approx(math.radians(30.0))
     assert cfg.heading_noise_rad == 0.0
@@ -55,7 +56,9 @@ def test_out_of_range_values_name_field_and_range(field, value, message):
     [
         ("success_mode", "rim, whole_machine"),
         ("observation", "paper, extended"),
-        ("filter_form", "paper, time_constant"),
+        ("filter_form", "textbook, printed"),
+        ("timeout", "terminate, truncate"),
+        ("failure_charge", "forfeit, eq26"),
     ],
 )
 def test_unknown_choice_names_field_and_choices(field, choices):

@@ -130,6 +130,8 @@ def test_info_reports_every_term_and_they_sum_to_the_reward(random_rollout):
     assert required <= set(info)
     np.testing.assert_allclose(sum(info[k] for k in REWARD_TERMS), reward, rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(info["r_total"], reward)
+    # the forfeit is a part of r_terminal, not a summand of its own: it is 0 wherever there is no failure
+    assert np.all(info["r_forfeit"][~info["failure"]] == 0.0)
     assert np.all((info["d_t"] >= 0) & (info["d_t"] <= 1) & (info["d_star"] >= 0) & (info["d_star"] <= 1))
     # zones follow mu_rel = (mu - mu_base) / A_perlin with the +-1/3 edges
     zone, rel = info["adhesion_zone"], info["mu_rel_point"]
@@ -139,16 +141,18 @@ def test_info_reports_every_term_and_they_sum_to_the_reward(random_rollout):
     assert np.all(info["climb_height"] >= -0.05)
 
 
-def test_truncation_is_not_termination(params, jreset, jstep):
-    """The hardest pit at a standstill: 256 steps, then truncation; value bootstrapped (discount 1)."""
+def test_timeout_is_a_terminal_failure_by_default(params, jreset, jstep):
+    """The hardest pit at a standstill: at step 256 the paper's timeout, -k_term, terminated, discount 0."""
     _, state = jreset(params, SCENARIOS.index(HARD), 0)
     _, out = run(jstep, params, state, [[0.0, 0.0]] * 256)
     infos = [o[2] for o in out]
-    assert not any(bool(i["truncated"]) or bool(i["terminated"]) for i in infos[:-1])
+    assert not any(bool(i["timeout"]) or bool(i["terminated"]) or bool(i["truncated"]) for i in infos[:-1])
     last = infos[-1]
-    assert bool(last["truncated"]) and not bool(last["terminated"])
-    assert float(last["discount"]) == 1.0 and int(last["step"]) == 256
+    assert bool(last["timeout"]) and bool(last["terminated"]) and not bool(last["truncated"])
+    assert not bool(last["failure"]) and not bool(last["success"])  # a timeout, not an early failure
+    assert float(last["discount"]) == 0.0 and int(last["step"]) == 256
     assert float(last["r_terminal"]) == -params.config.k_term  # Eq. (26): timeout pays -k_term
+    assert float(last["r_forfeit"]) == 0.0  # nothing was cut short
 
 
 def test_escape_is_a_successful_termination(params, jreset, jstep):
@@ -159,6 +163,7 @@ def test_escape_is_a_successful_termination(params, jreset, jstep):
     last = out[done.index(True)][2]
     assert bool(last["success"]) and not bool(last["failure"]) and not bool(last["truncated"])
     assert float(last["discount"]) == 0.0 and float(last["r_terminal"]) == params.config.k_term
+    assert not bool(last["timeout"])
     # the drum centre left the rim ellipse (a = b = 5 m here) and the climb height reached d
     assert float(last["r_s"]) > 5.0 and float(last["climb_height"]) == pytest.approx(0.16, abs=0.01)
 
@@ -188,7 +193,10 @@ def test_nan_or_misshaped_action_is_flagged_and_fails(params, jreset, jstep):
     for bad in (jnp.array([jnp.nan, 0.5]), jnp.array([0.1, 0.2, 0.3]), jnp.zeros((1, 2))):
         obs, new, reward, info = jstep(params, state, bad)
         assert bool(info["invalid_action"]) and bool(info["failure"]) and bool(info["terminated"]), bad
-        assert float(info["r_terminal"]) == -params.config.k_term
+        # -k_term and the forfeit of the 255 steps the failure cut short
+        forfeit = -params.config.forfeit_rate * 255
+        assert float(info["r_forfeit"]) == pytest.approx(forfeit, rel=1e-5)
+        assert float(info["r_terminal"]) == pytest.approx(-params.config.k_term + forfeit, rel=1e-5)
         assert np.all(np.isfinite(np.asarray(obs))) and np.isfinite(float(reward))
         # the simulator got the safe command (straight, stop), never the NaN
         assert not bool(new.vehicle.nonfinite)
@@ -205,11 +213,11 @@ def test_out_of_box_actions_are_clipped_not_failed(params, jreset, jstep):
 
 
 def test_filter_and_mapping_reach_the_simulator(params, jreset, jstep):
-    """Eqs. (10)-(11): a = (0.5, 1) from rest gives theta~ = 0.75 * 750 deg, v~ = 0.75 * V_max,f."""
+    """Eqs. (10)-(11): a = (0.5, 1) from rest gives theta~ = 0.25 * 750 deg, v~ = 0.25 * V_max,f."""
     cfg = params.config
     _, state = jreset(params, 0, 0)
     _, s1, _, _ = jstep(params, state, jnp.array([0.5, 1.0]))
-    w = 0.25  # "paper" filter form: weight k_A = dt / (T_f + dt) on the previous value
+    w = 0.75  # textbook filter form: weight 1 - k_A = T_f / (T_f + dt) on the previous value
     np.testing.assert_allclose(
         np.asarray(s1.command), [(1 - w) * 0.5 * cfg.sw_max_deg, (1 - w) * cfg.v_max_forward_mps], rtol=1e-5
     )

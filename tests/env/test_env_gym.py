@@ -9,7 +9,7 @@ import pytest
 from envcases import EASY, HARD, MEDIUM, SCENARIOS
 from gymnasium.utils.env_checker import check_env
 
-import mudpit.env  # noqa: F401  (registers MudPitEscape-v0)
+import mudpit  # noqa: F401  (registers MudPitEscape-v0)
 from mudpit.env.functional import reset_to, step_to
 from mudpit.env.gym import MudPitEscapeEnv, MudPitEscapeVectorEnv
 
@@ -24,7 +24,7 @@ def genv():
 def test_make_builds_the_jax_backed_env(genv):
     base = genv.unwrapped
     assert isinstance(base, MudPitEscapeEnv)
-    assert base.params.scenario_ids == SCENARIOS
+    assert base.env_params.scenario_ids == SCENARIOS
     assert genv.observation_space.shape == (9,) and genv.observation_space.dtype == np.float32
     assert genv.action_space.shape == (2,)
     np.testing.assert_array_equal(genv.action_space.low, [-1, -1])
@@ -44,7 +44,7 @@ def test_reset_options_and_step_info(genv):
     assert isinstance(info["success"], bool) and isinstance(info["adhesion_zone"], int)
     with pytest.raises(ValueError, match="valid options: scenario, heading_index"):
         genv.reset(options={"level": 3})
-    with pytest.raises(ValueError, match="not in this environment's bank"):
+    with pytest.raises(ValueError, match="not in this bank"):
         genv.reset(options={"scenario": "train-mu0.40-b2.0-d0.08"})
     with pytest.raises(ValueError, match=r"index in \[0, 4\)"):
         genv.reset(options={"scenario": 9})
@@ -56,7 +56,8 @@ def test_the_episode_ends_in_success_on_the_easy_pit(genv):
         _, reward, terminated, truncated, info = genv.step(np.array([0.0, 1.0], np.float32))
         if terminated or truncated:
             break
-    assert terminated and not truncated and info["success"] and reward > 100.0
+    assert terminated and not truncated and info["success"]
+    assert reward > 0.9 * genv.unwrapped.env_params.config.k_term  # Eq. (26) pays the escape
 
 
 def test_bad_actions_raise_clear_errors(genv):
@@ -82,7 +83,7 @@ def test_unknown_config_keys_and_sets_are_refused():
 
 def test_config_overrides_reach_the_params():
     env = gymnasium.make("MudPitEscape-v0", scenario_ids=SCENARIOS, k_term=80.0)
-    assert env.unwrapped.params.config.k_term == 80.0
+    assert env.unwrapped.env_params.config.k_term == 80.0
 
 
 def test_render_draws_the_roller_in_the_pit(genv):
@@ -112,7 +113,7 @@ def test_make_vec_is_one_batched_jax_env(venv):
 
 def test_vector_env_equals_the_functional_env(venv):
     """Same starts and actions: the batched step gives the functional step's numbers, env by env."""
-    params = venv.params
+    params = venv.env_params
     obs, _ = venv.reset(seed=0, options={"scenario": list(SCENARIOS)})
     starts = [reset_to(params, i, 0) for i in range(4)]
     np.testing.assert_allclose(obs, np.stack([np.asarray(o) for o, _ in starts]), atol=1e-6)

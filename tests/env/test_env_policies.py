@@ -28,7 +28,7 @@ def test_heuristic_escapes_the_easy_pits(heuristic_runs, scenario):
 def test_heuristic_fails_the_hardest_pit_and_retries(heuristic_runs):
     """mu 0.35, d 0.96 m, b_m 1 m: no escape, but the heuristic backs off and tries again."""
     summary, traj = heuristic_runs[HARD]
-    assert not summary["success"] and summary["truncated"], summary
+    assert not summary["success"] and summary["timeout"] and not summary["failure"], summary
     assert summary["max_climb_height_m"] < 0.5 * 0.96
     # back-off phases: the speed command goes negative (reverse) at least once, then forward again
     a_vel = traj["action"][traj["alive"], 1]

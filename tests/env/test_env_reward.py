@@ -11,6 +11,7 @@ from mudpit.env.reward import (
     adaptive_speed_limit,
     adhesion_ema,
     exploration_reward,
+    failure_forfeit,
     instantaneous_difficulty,
     progress_reward,
     relative_adhesion,
@@ -24,6 +25,8 @@ from mudpit.env.reward import (
 )
 
 CFG = EnvConfig()
+#: The exploration-reward cases below are worked by hand with a gain of 50 (the equations, not the default)
+TAE = dict(k_mu=50.0, eta_mu=0.9, t_win=10)
 
 
 def signals(**kw):
@@ -39,7 +42,7 @@ def signals(**kw):
         v_filtered_mps=0.0,
         success=False,
         failure=False,
-        truncated=False,
+        timeout=False,
     )
     base.update(kw)
     return RewardSignals(**{k: jnp.asarray(v) for k, v in base.items()})
@@ -89,24 +92,27 @@ def test_adaptive_speed_limit_eq14():
 
 def test_speed_band_eq13_penalises_both_sides_and_is_zero_inside():
     v_adap = 1.05
-    assert float(speed_reward(0.05, v_adap, CFG)) == pytest.approx(-2.0 * 0.15)  # below v_min_eff
-    assert float(speed_reward(-0.5, v_adap, CFG)) == pytest.approx(-2.0 * 0.7)  # reversing
-    assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-2.0 * 0.25)  # above v_max_adap
+    assert float(speed_reward(0.05, v_adap, CFG)) == pytest.approx(-1.0 * 0.15)  # below v_min_eff
+    assert float(speed_reward(-0.5, v_adap, CFG)) == pytest.approx(-1.0 * 0.7)  # reversing
+    assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-1.0 * 0.25)  # above v_max_adap
     for v in (0.2, 0.8, 1.05):
         assert float(speed_reward(v, v_adap, CFG)) == 0.0
 
 
 def test_smoothness_eq18():
-    cfg = EnvConfig(v_max_forward_mps=2.0)  # V_max = max(2.0, 1.0) = 2
+    cfg = EnvConfig(v_max_forward_mps=2.0, k_a=0.5)  # V_max = max(2.0, 1.0) = 2
     # d_sw = 150 / 1500 = 0.1, d_v = 0.4 / 2 = 0.2: -0.5 (0.01 + 0.04) = -0.025
     assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-0.025)
-    cfg = EnvConfig(v_max_forward_mps=2.0, v_max_reverse_mps=2.5)  # V_max = 2.5
-    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-0.5 * (0.01 + 0.0256))
+    cfg = EnvConfig(v_max_forward_mps=2.0, v_max_reverse_mps=2.5)  # V_max = 2.5, default k_a = 4
+    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-4.0 * (0.01 + 0.0256))
+    # the default weight's reference point: a full steering reversal through the textbook filter moves
+    # the filtered command by 0.25 * 2 = 0.5 of its range and costs 1
+    assert float(smoothness_reward(750.0, 0.0, 0.0, 0.0, CFG)) == pytest.approx(-1.0)
     assert float(smoothness_reward(300.0, 300.0, 0.5, 0.5, cfg)) == 0.0
 
 
 def test_time_eq19():
-    assert time_reward(CFG) == -0.2
+    assert time_reward(CFG) == -0.1
 
 
 def test_terminal_eq26_signs():
@@ -121,6 +127,21 @@ def test_terminal_eq26_signs():
     np.testing.assert_allclose(values, [200.0, -200.0, -200.0, 0.0, -200.0])
 
 
+def test_failure_forfeit_charges_the_steps_cut_short():
+    # the default rate: k_t,eff + k_v (v_min_eff + V_max,b) = 0.1 + 1.0 * (0.2 + 1.0) = 1.3 per step
+    assert CFG.forfeit_rate == pytest.approx(1.3)
+    assert EnvConfig(failure_charge="eq26").forfeit_rate == 0.0
+    assert float(failure_forfeit(True, 200, 1.3)) == pytest.approx(-260.0)
+    assert float(failure_forfeit(False, 200, 1.3)) == 0.0
+    assert float(failure_forfeit(True, -3, 1.3)) == 0.0  # never a bonus
+    # inside the step: a failure at step 1 of 256 forfeits 255 steps; a timeout forfeits nothing
+    _, (t,) = run(CFG, [dict(failure=True)])
+    assert float(t.forfeit) == pytest.approx(-1.3 * 255, rel=1e-6)
+    assert float(t.terminal) == pytest.approx(-CFG.k_term - 1.3 * 255, rel=1e-6)
+    _, (t,) = run(CFG, [dict(timeout=True)])
+    assert float(t.forfeit) == 0.0 and float(t.terminal) == -CFG.k_term
+
+
 def test_adhesion_ema_and_relative_adhesion_eq21():
     assert float(adhesion_ema(0.40, 0.43, 0.7)) == pytest.approx(0.409)
     assert float(relative_adhesion(0.415, 0.40, 0.03)) == pytest.approx(0.5, rel=1e-5)
@@ -130,16 +151,17 @@ def test_adhesion_ema_and_relative_adhesion_eq21():
 def test_exploration_reward_eq23_25_single_evaluations():
     # window end: decayed record 0.9 * 0.5 = 0.45; 0.8 > 0.45 + 0.05 and climbed 5 cm >= 2 cm:
     # R = 50 (0.8 - 0.45 - 0.05) = 15, record -> 0.8
-    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, True, CFG)
+    cfg = EnvConfig(**TAE)
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, True, cfg)
     assert (float(r), float(m_best), bool(fired)) == (pytest.approx(15.0), pytest.approx(0.8), True)
     # no climb (1 cm < eps_h): nothing, the record only decays
-    r, m_best, fired = exploration_reward(0.8, 0.5, 0.01, True, CFG)
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.01, True, cfg)
     assert (float(r), float(m_best), bool(fired)) == (0.0, pytest.approx(0.45), False)
     # climbed, but 0.49 does not beat 0.45 + 0.05
-    r, m_best, fired = exploration_reward(0.49, 0.5, 0.05, True, CFG)
+    r, m_best, fired = exploration_reward(0.49, 0.5, 0.05, True, cfg)
     assert (float(r), float(m_best), bool(fired)) == (0.0, pytest.approx(0.45), False)
     # between window ends nothing is evaluated and nothing decays
-    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, False, CFG)
+    r, m_best, fired = exploration_reward(0.8, 0.5, 0.05, False, cfg)
     assert (float(r), float(m_best), bool(fired)) == (0.0, 0.5, False)
 
 
@@ -157,18 +179,18 @@ def test_first_step_every_term_by_hand():
     d1 = 0.5 * (1 - 0.0605 / 0.35) + 0.5 * 0.25  # 0.538571
     d_star = 0.9 * 0.5 * (1 - 0.05 / 0.35) + 0.1 * d1  # 0.439571
     v_adap = 1.5 * (1 - 0.6 * d_star)  # 1.104386, v = 0.5 inside the band
-    smooth = -0.5 * ((150 / 1500) ** 2 + (0.5 / 1.667) ** 2)  # -0.049982
-    assert float(t.progress) == pytest.approx(10.0, rel=1e-5)
+    smooth = -4.0 * ((150 / 1500) ** 2 + (0.5 / 1.667) ** 2)  # -0.399856
+    assert float(t.progress) == pytest.approx(0.667, rel=1e-5)  # 6.67 per m * 0.1 m
     assert float(t.difficulty) == pytest.approx(d1, rel=1e-5)
     assert float(t.difficulty_smoothed) == pytest.approx(d_star, rel=1e-5)
     assert float(t.v_max_adap) == pytest.approx(v_adap, rel=1e-5)
     assert float(t.speed) == 0.0
     assert float(t.smooth) == pytest.approx(smooth, rel=1e-5)
-    assert float(t.time) == pytest.approx(-0.2)
-    assert float(t.self_) == pytest.approx(10.0 + smooth - 0.2, rel=1e-5)
+    assert float(t.time) == pytest.approx(-0.1)
+    assert float(t.self_) == pytest.approx(0.667 + smooth - 0.1, rel=1e-5)
     assert float(t.mu_rel) == pytest.approx((0.7 * 0.4 + 0.3 * 0.4105 - 0.4) / 0.03, rel=1e-4)  # 0.105
     assert float(t.tae) == 0.0 and float(t.terminal) == 0.0
-    assert float(t.total) == pytest.approx(10.0 + smooth - 0.2, rel=1e-5)
+    assert float(t.total) == pytest.approx(0.667 + smooth - 0.1, rel=1e-5)
     assert int(state.step) == 1 and float(state.r_s_prev) == pytest.approx(0.1)
 
 
@@ -201,7 +223,7 @@ def test_record_decays_by_eta_each_window_and_holds_between():
 
 
 def _tae_case(mu_rel, climb_per_step):
-    cfg = EnvConfig(t_win=2, eta_mu=0.5, rho_mu=0.0)  # k_mu 50, delta_mu 0.05, eps_h 0.02
+    cfg = EnvConfig(**{**TAE, "t_win": 2, "eta_mu": 0.5}, rho_mu=0.0)  # k_mu 50, delta_mu 0.05, eps_h 0.02
     seq = [dict(mu_eff=0.4 + 0.03 * mu_rel, climb_height_m=climb_per_step * k) for k in range(1, 7)]
     _, terms = run(cfg, seq, init=dict(mu_eff=0.4 + 0.03 * mu_rel))
     return [float(t.tae) for t in terms], [float(t.m_best) for t in terms], [bool(t.tae_fired) for t in terms]
@@ -232,7 +254,7 @@ def test_tae_fires_only_when_record_and_climb_both_hold():
 def test_initial_record_of_one_needs_forgetting_first():
     # mu_rel = 1 (the top of its range), climbing. eta 0.97: window 1 bar = 0.97 + 0.05 > 1, no reward;
     # window 2 bar = 0.9409 + 0.05 < 1: 50 (1 - 0.9409 - 0.05) = 0.455
-    cfg = EnvConfig(t_win=3, eta_mu=0.97, rho_mu=0.0)
+    cfg = EnvConfig(**{**TAE, "t_win": 3, "eta_mu": 0.97}, rho_mu=0.0)
     seq = [dict(mu_eff=0.43, climb_height_m=0.05 * k) for k in range(1, 7)]
     _, terms = run(cfg, seq, init=dict(mu_eff=0.43))
     np.testing.assert_allclose([float(t.tae) for t in terms], [0, 0, 0, 0, 0, 0.455], atol=2e-4)
@@ -241,7 +263,7 @@ def test_initial_record_of_one_needs_forgetting_first():
 def test_climb_of_the_window_spans_exactly_t_win_steps():
     # t_win 3. The whole climb (0.1 m) happens in step 4, the first step of window 2 (steps 4-6), so
     # Delta h(t=6) = h_6 - h_3 = 0.1 must see it; window 1 (t=3) saw none: h_3 - h_0 = 0.
-    cfg = EnvConfig(t_win=3, eta_mu=0.5, rho_mu=0.0)
+    cfg = EnvConfig(**{**TAE, "t_win": 3, "eta_mu": 0.5}, rho_mu=0.0)
     heights = [0.0, 0.0, 0.0, 0.1, 0.1, 0.1]
     seq = [dict(mu_eff=0.4 + 0.03 * 0.9, climb_height_m=h) for h in heights]
     _, terms = run(cfg, seq, init=dict(mu_eff=0.4))
@@ -261,22 +283,22 @@ def test_climb_of_the_window_spans_exactly_t_win_steps():
 
 def test_total_is_the_sum_of_the_terms_and_terminal_is_added():
     _, (t,) = run(CFG, [dict(r_s=0.2, v_forward_mps=2.0, theta_sw_filtered_deg=300.0, success=True)])
-    assert float(t.terminal) == 200.0
+    assert float(t.terminal) == CFG.k_term == 50.0
     assert float(t.self_) == pytest.approx(float(t.progress + t.speed + t.smooth + t.time), rel=1e-6)
     assert float(t.total) == pytest.approx(float(t.self_ + t.tae + t.terminal), rel=1e-6)
     assert float(t.speed) < 0.0  # 2.0 m/s is above any v_max_adap
-    _, (t,) = run(CFG, [dict(truncated=True)])
-    assert float(t.terminal) == -200.0
+    _, (t,) = run(CFG, [dict(timeout=True)])
+    assert float(t.terminal) == -50.0
 
 
 def test_nonfinite_signals_give_a_finite_reward_and_keep_the_memory():
-    cfg = EnvConfig()
+    cfg = EnvConfig(failure_charge="eq26")
     state0 = reward_init(signals(r_s=0.5), cfg)
     state, t = jax.jit(lambda r, s: reward_step(r, s, cfg))(
         state0, signals(r_s=jnp.nan, mu_eff=jnp.inf, failure=True)
     )
     assert bool(t.nonfinite)
-    assert float(t.total) == -200.0 and float(t.progress) == 0.0 and float(t.tae) == 0.0
+    assert float(t.total) == -cfg.k_term and float(t.progress) == 0.0 and float(t.tae) == 0.0
     assert float(state.r_s_prev) == 0.5 and float(state.mu_ema) == pytest.approx(0.4)
     assert int(state.step) == 1
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in (state.r_s_prev, state.d_star, state.m_best))
@@ -299,7 +321,7 @@ def test_jit_vmap_over_64_states_matches_single_calls():
         v_filtered_mps=rand(-1.0, 1.667),
         success=jnp.asarray(rng.uniform(size=(steps, n)) < 0.1),
         failure=jnp.asarray(rng.uniform(size=(steps, n)) < 0.1),
-        truncated=jnp.zeros((steps, n), bool),
+        timeout=jnp.zeros((steps, n), bool),
     )
     init_sig = jax.tree_util.tree_map(lambda x: x[0], seq)
     batched_step = jax.jit(jax.vmap(lambda r, s: reward_step(r, s, cfg)))

@@ -1,11 +1,28 @@
 """MDP layer (Section 3.1): observation, action mapping and command filter, TICR reward, and the
 functional (gymnax) and Gymnasium environments.
 
-Importing this package registers ``MudPitEscape-v0`` with Gymnasium (string entry points: the JAX
-environment is built only when ``gymnasium.make`` asks for it), so ``import mudpit.env`` followed by
-``gymnasium.make("MudPitEscape-v0")`` works, and so does ``gymnasium.make("mudpit.env:MudPitEscape-v0")``.
+``MudPitEscape-v0`` is registered with Gymnasium by ``import mudpit`` (which importing this package
+implies), so ``gymnasium.make("MudPitEscape-v0")`` works after either import.
 """
 
-from mudpit.env.gym import register_envs
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import (
+    ZONES,
+    EnvParams,
+    EnvState,
+    MudPitEnv,
+    make_params,
+    reset_to,
+    step_to,
+)
 
-register_envs()
+__all__ = [
+    "ZONES",
+    "EnvConfig",
+    "EnvParams",
+    "EnvState",
+    "MudPitEnv",
+    "make_params",
+    "reset_to",
+    "step_to",
+]

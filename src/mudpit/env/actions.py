@@ -1,4 +1,4 @@
-"""Action mapping and command shaping, Eqs. (8)-(11) (Section 3.1.2; SPEC section 4).
+"""Action mapping and command shaping, Eqs. (8)-(11) (Section 3.1.2).
 
 The policy emits a = (a_sw, a_vel) in [-1, 1]^2 (Eqs. 8-9). It is mapped to a steering-wheel angle and a
 longitudinal speed (Eq. 10) and then low-pass filtered (Eq. 11) into the reference commands that the
@@ -59,25 +59,25 @@ def smoothing_factor(cfg: EnvConfig) -> float:
 def previous_weight(cfg: EnvConfig) -> float:
     """Weight that :func:`filter_command` puts on the previous filtered command.
 
-    ``"paper"``: k_A itself (0.25 with the defaults: 75 % of each step's new command passes at once).
-    ``"time_constant"``: 1 - k_A = T_f / (T_f + dt) (0.75: the conventional lag with time constant T_f).
+    ``"textbook"`` (default): 1 - k_A = T_f / (T_f + dt), 0.75 with the defaults, the first-order lag of
+    time constant T_f. ``"printed"``: k_A itself, 0.25 (75 % of each new command passes at once).
     """
     k_a = smoothing_factor(cfg)
-    return k_a if cfg.filter_form == "paper" else 1.0 - k_a
+    return 1.0 - k_a if cfg.filter_form == "textbook" else k_a
 
 
 def filter_command(prev_filtered, raw, cfg: EnvConfig):
-    """Eq. (11): first-order filter of the commands, applied leaf-wise to any pytree of arrays.
+    """Eq. (11): first-order low-pass filter of the commands, applied leaf-wise to any pytree of arrays.
 
-    As printed, theta~_t = k_A theta~_{t-1} + (1 - k_A) theta_t (and the same for v~), with
-    k_A = dt / (T_f + dt). With a small k_A (dt << T_f) this weights the *new* command by 1 - k_A close
-    to 1, i.e. almost no smoothing, and more smoothing for a *shorter* time constant: the opposite of what
-    "time constant" normally means (the discrete first-order lag of time constant T_f keeps
-    T_f / (T_f + dt) of the previous value). The paper's equation and its definition of k_A cannot both be
-    the textbook filter; one of them has k_A and 1 - k_A swapped. ``cfg.filter_form = "paper"`` (default)
-    implements exactly what is printed; ``"time_constant"`` implements the conventional lag. The weight
-    in use is :func:`previous_weight`; with the defaults (dt 0.1 s, T_f 0.3 s) it is 0.25 for "paper" and
-    0.75 for "time_constant".
+    With k_A = dt / (T_f + dt) (Eq. 11's definition) the textbook discretisation of a lag with time
+    constant T_f is filtered_t = (1 - k_A) filtered_{t-1} + k_A raw_t: with dt 0.1 s and T_f 0.3 s it
+    passes 0.25 of a new command per step and reaches 1 - 1/e of a step after about T_f. That is what
+    the paper asks of the filter ("to improve smoothness and training stability") and it is the default
+    (``cfg.filter_form = "textbook"``). Eq. (11) as printed swaps the weights, filtered_t =
+    k_A filtered_{t-1} + (1 - k_A) raw_t: 0.75 on the new command, an effective time constant of
+    -dt / ln(0.25) = 0.07 s at a 0.1 s step, which hardly smooths at all, and smooths *more* the shorter
+    T_f is. ``"printed"`` keeps that literal reading as an option. The weight in use is
+    :func:`previous_weight`.
     """
     w = previous_weight(cfg)
     return jax.tree_util.tree_map(lambda p, r: w * p + (1.0 - w) * r, prev_filtered, raw)

@@ -1,17 +1,49 @@
-"""Every coefficient of the MDP (Section 3.1; SPEC section 4) in one frozen, validated config.
+"""Every coefficient of the MDP (Section 3.1) in one frozen, validated config.
 
 The paper names the coefficients of its action mapping (Eqs. 8-11) and of the TICR reward (Eqs. 12-27)
 but prints almost none of their values (only rho_D = 0.9, A_perlin = 0.03, M_best(0) = 1.0 and
 T_max = 256). Every other default below is ours, with its unit and its reason next to it.
 
-Reward scale. The paper's Table 6 gives A.C.R. 428.8 at S.R. 70.8 % (TAMPO) and 251.8 at 43.8 % (DDPG)
-on the interpolation set (b_m = 3 m). Read as S.R. * R_success + (1 - S.R.) * R_failure, those two
-points give R_success ~ 620 and R_failure ~ -35 per episode. Our defaults land there: a successful
-escape of a b_m = 3 m pit earns k_p * 3 m = 300 of progress (the progress sum telescopes to
-k_p * (r_final - r_0), so it cannot be farmed by driving back and forth) + k_term = 200 + some R_TAE
-events, minus small dense penalties; a failure that climbs half-way earns ~150 - 200 - the time cost.
-The success/failure gap 2 k_term = 400 exceeds the progress reward of every pit with a rim within 4 m,
-so finishing dominates, while the dense terms still move by several units per step.
+Reward scale. Eq. (27) adds terms of different units; the paper normalises them "with respect to their
+physical units and magnitudes ... so that no single penalty dominates" but prints no weights. We take
+one unit of reward per control step as the scale: each dense term is about 1 per step at the edge of
+what it is there to discourage, and the sparse terms are worth a few seconds (TAE) or about one escape
+(terminal) of dense reward:
+
+* progress, Eq. (12): k_p = 1 / (v_max_base dt) = 6.67 per metre, so a drum climbing radially at the
+  top of the easy-terrain speed band (1.5 m/s) earns +1 per step. Its episode sum telescopes to
+  k_p (r_final - r_0), 20-37 for the typical pits and the largest rims, whatever the driving;
+* speed band, Eq. (13): k_v = 1 per m/s. Standing still costs k_v v_min_eff = 0.2 per step;
+  overspeeding by 1 m/s costs 1 per step, more than the 0.67 of extra progress the speed brings, so the
+  band binds step by step;
+* smoothness, Eq. (18): k_a = 4. A full steering reversal passes 0.25 * 2 = 0.5 of the normalised range
+  through the filter in one step and costs 4 * 0.5^2 = 1; a uniformly random policy pays about 0.2 per
+  step, a smooth one nearly 0;
+* time, Eq. (19): k_t,eff = 0.1 per step, 25.6 over a full episode: as large as the progress of an
+  escape, "moderate" beside the terminal reward;
+* exploration, Eqs. (21)-(25): k_mu = 20. A record broken by 0.1-0.3 of A_perlin pays 2-6, the
+  progress of 2-6 steps, a handful of times in an episode that climbs across the field;
+* terminal, Eq. (26): k_term = 50, about twice the progress of an escape and above the dense cost of a
+  stalled episode's first 150 steps, so finishing decides the return without drowning the dense terms.
+
+The per-term episode sums of the recovery heuristic and the random policy on the three typical pits
+are printed by ``python benchmarks/reward_terms.py`` (the README shows them).
+
+Outcome order. With these weights the undiscounted and the discounted (gamma = 0.99) returns order
+success > timeout > early failure (tests/env/test_env_returns.py builds the three cases). Eq. (26)
+charges a timeout and a failure the same -k_term, but a rollover at step t also escapes the dense
+costs of the T_max - t steps it cuts short, so on its own Eq. (26) makes rolling over cheaper than
+waiting out the clock. An early failure (rollover, non-finite state, invalid action) therefore also
+forfeits those steps at the worst steady rate a commanded motion pays, the time cost plus the speed
+band's penalty for full reverse, k_t,eff + k_v (v_min_eff + V_max,b) = 1.3 per step (``failure_charge
+= "forfeit"``, the default; ``"eq26"`` keeps the printed -k_term alone).
+
+Timeout. The paper issues its terminal signal "at termination (success, timeout, or failure)": by
+default (``timeout = "terminate"``) reaching T_max ends the episode as terminated, pays -k_term and has
+discount 0, for every client (gymnax's ``done`` and ``discount``, Gymnasium's ``terminated``, SB3,
+rejax). ``timeout = "truncate"`` is the time-limit-free alternative: no terminal reward at T_max, the
+episode is truncated (Gymnasium ``truncated``, gymnax ``info["truncated"]``, ``info["discount"]`` 1),
+and a learner that reads the discount bootstraps the value there.
 """
 
 from __future__ import annotations
@@ -23,7 +55,11 @@ from dataclasses import asdict, dataclass, fields
 SUCCESS_MODES = ("rim", "whole_machine")
 OBSERVATION_MODES = ("paper", "extended")
 #: How Eq. (11) is read; see :func:`mudpit.env.actions.filter_command`.
-FILTER_FORMS = ("paper", "time_constant")
+FILTER_FORMS = ("textbook", "printed")
+#: What reaching T_max means (see the module docstring).
+TIMEOUT_MODES = ("terminate", "truncate")
+#: What an early failure is charged (see the module docstring).
+FAILURE_CHARGES = ("forfeit", "eq26")
 
 
 @dataclass(frozen=True)
@@ -35,7 +71,7 @@ class EnvConfig:
     """
 
     # ---- time ------------------------------------------------------------------------------------------
-    dt: float = 0.1  # s, control step (SPEC 4); the physics sub-steps run inside it
+    dt: float = 0.1  # s, control step; the physics sub-steps run inside it
     t_max: int = 256  # steps per episode (Table 5): 25.6 s
 
     # ---- action mapping, Eqs. (8)-(10) -----------------------------------------------------------------
@@ -50,16 +86,17 @@ class EnvConfig:
     # T_f: 0.3 s, three control steps, about the lag of a hydrostatic drive / steering servo loop.
     # With dt = 0.1 s, k_A = dt/(T_f + dt) = 0.25.
     t_f: float = 0.3
-    # "paper": filtered_t = k_A filtered_{t-1} + (1 - k_A) raw_t exactly as Eq. (11) prints it (weight
-    # 0.75 on the new command); "time_constant": the conventional first-order lag with time constant
-    # T_f, filtered_t = (1 - k_A) filtered_{t-1} + k_A raw_t. See actions.filter_command.
-    filter_form: str = "paper"
+    # "textbook": filtered_t = (1 - k_A) filtered_{t-1} + k_A raw_t, the first-order lag of time constant
+    # T_f (0.25 on the new command); "printed": Eq. (11) exactly as printed, with the weights swapped
+    # (0.75 on the new command, which hardly smooths). See actions.filter_command.
+    filter_form: str = "textbook"
 
     # ---- TICR dense terms, Eqs. (12)-(20) ---------------------------------------------------------------
-    k_p: float = 100.0  # per metre of radial progress: 0.1 m per step at 1 m/s gives +10 per step
-    # per m/s outside the speed band: standing still costs k_v * v_min_eff = 0.4 per step (~ -100 over a
-    # stuck episode, a clear "no-progress" signal without swamping the terminal reward)
-    k_v: float = 2.0
+    # per metre of radial progress: 1 / (v_max_base dt), +1 per step at 1.5 m/s (module docstring)
+    k_p: float = 6.67
+    # per m/s outside the speed band: standing still costs 0.2 per step, 1 m/s of overspeed 1 per step,
+    # more than the 0.67 per step of progress that the extra speed earns
+    k_v: float = 1.0
     # v_min_eff: 0.2 m/s (0.72 km/h); below it the roller is stalled or spinning in place, not advancing
     v_min_eff_mps: float = 0.2
     # v_max_base: 1.5 m/s (5.4 km/h), the highest speed we reward on the easiest terrain, just under
@@ -71,17 +108,18 @@ class EnvConfig:
     alpha_d: float = 0.5
     beta_d: float = 0.5
     rho_d: float = 0.9  # Eq. (17), the paper's value
-    # k_a: 0.5 per unit squared normalised change; a full steering reversal (about 1.5 after the filter)
-    # costs ~1.1, a uniformly random policy ~0.3 per step, a smooth policy nearly 0
-    k_a: float = 0.5
-    # k_t,eff: 0.2 per step, 51 over a whole 256-step episode: "moderate" (Eq. 19), a tie-breaker that
-    # prefers quick escapes, well below the progress and terminal terms
-    k_t_eff: float = 0.2
+    # k_a: per unit squared normalised change of the filtered commands; a full steering reversal moves
+    # the filtered command by 0.5 of its range in one step and costs 1, a uniformly random policy ~0.2
+    # per step, a smooth policy nearly 0
+    k_a: float = 4.0
+    # k_t,eff: 0.1 per step, 25.6 over a whole 256-step episode: "moderate" (Eq. 19), as much as the
+    # progress of one escape, half the terminal reward
+    k_t_eff: float = 0.1
 
     # ---- terrain-attribute exploration, Eqs. (21)-(25) --------------------------------------------------
-    # k_mu: 50 per unit of relative adhesion above the record; a typical record break of 0.1-0.3 gives
-    # 5-15, a handful per successful episode, comparable to a second of progress
-    k_mu: float = 50.0
+    # k_mu: 20 per unit of relative adhesion above the record; a typical record break of 0.1-0.3 gives
+    # 2-6, the progress of 2-6 steps at speed
+    k_mu: float = 20.0
     a_perlin: float = 0.03  # A_perlin, Eq. (21): the paper's value (and the terrain layer's bound)
     # rho_mu: EMA weight on the previous smoothed adhesion, mu~_t = rho mu~_{t-1} + (1 - rho) mu_eff_t.
     # 0.7 is a 0.33 s time constant: it removes step-to-step contact jitter but follows a patch change
@@ -102,14 +140,20 @@ class EnvConfig:
     eps_h_m: float = 0.02
 
     # ---- terminal, Eq. (26) -----------------------------------------------------------------------------
-    k_term: float = 200.0  # +k_term on success, -k_term on failure or timeout; see the module docstring
+    # +k_term on success, -k_term on failure or (timeout = "terminate") timeout; see the module docstring
+    k_term: float = 50.0
+    # "terminate": T_max ends the episode as a failure (-k_term, discount 0), the paper's reading;
+    # "truncate": a penalty-free, bootstrapped time limit
+    timeout: str = "terminate"
+    # "forfeit": an early failure also pays forfeit_rate for each step it cuts short; "eq26": -k_term only
+    failure_charge: str = "forfeit"
 
     # ---- normalisation extrema --------------------------------------------------------------------------
     mu_min: float = 0.35  # global extrema of the nominal adhesion in the training set (S_mu), Eq. (16)
     mu_max: float = 0.70
 
     # ---- episode set-up and termination -----------------------------------------------------------------
-    heading_noise_rad: float = 0.0  # std of the initial heading noise; 0 for test sets (SPEC 4)
+    heading_noise_rad: float = 0.0  # std of the initial heading noise; 0 for test sets (deterministic)
     # Roll or pitch of either frame beyond 30 deg ends the episode as a failure. The static tip-over
     # angle from Tables 1/3 is about atan(0.99 m half-track / 0.85 m CG height) = 49 deg; 30 deg keeps a
     # margin for dynamics, and it is far above what the pits ask (the 3.18 m wheelbase bridges the
@@ -146,6 +190,8 @@ class EnvConfig:
             ("success_mode", SUCCESS_MODES),
             ("observation", OBSERVATION_MODES),
             ("filter_form", FILTER_FORMS),
+            ("timeout", TIMEOUT_MODES),
+            ("failure_charge", FAILURE_CHARGES),
         ):
             value = getattr(self, name)
             if value not in choices:
@@ -192,6 +238,17 @@ class EnvConfig:
     def v_max_mps(self) -> float:
         """V_max = max(V_max,f, V_max,b), the speed normaliser of Eq. (18)."""
         return max(self.v_max_forward_mps, self.v_max_reverse_mps)
+
+    @property
+    def forfeit_rate(self) -> float:
+        """Reward per forfeited step charged to an early failure (0 with ``failure_charge="eq26"``).
+
+        The time cost plus the speed band's penalty for driving in full reverse, the most a steady
+        commanded motion pays per step, so that no early failure pays less than living out the clock.
+        """
+        if self.failure_charge == "eq26":
+            return 0.0
+        return self.k_t_eff + self.k_v * (self.v_min_eff_mps + self.v_max_reverse_mps)
 
     @property
     def episode_seconds(self) -> float:

@@ -1,4 +1,4 @@
-"""Gymnasium front doors to the functional environment (SPEC 4): ``MudPitEscape-v0``.
+"""Gymnasium front doors to the functional environment: ``MudPitEscape-v0``.
 
 * :class:`MudPitEscapeEnv` - one environment, ``gymnasium.make("MudPitEscape-v0", scenario_set="train",
   ...)``; every keyword that is an :class:`~mudpit.env.config.EnvConfig` field overrides that
@@ -13,6 +13,11 @@ numbers as the JAX API. Unlike the functional API, which flags a NaN or mis-shap
 episode as a failure (a jitted training loop must never raise), these adapters raise ``ValueError`` on
 such an action before it reaches the simulator. Finite actions outside [-1, 1] are clipped into the
 box, as the action mapping documents (Gaussian policies sample outside it).
+
+``terminated`` and ``truncated`` are the functional step's own flags, so the timeout semantics of
+``EnvConfig.timeout`` reach Gymnasium users unchanged: by default a timeout is ``terminated`` (the
+paper's failure with -k_term); with ``timeout="truncate"`` it is ``truncated``, which Stable-Baselines3
+turns into ``info["TimeLimit.truncated"]`` and bootstraps.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from mudpit import ENV_ID
 from mudpit.env.config import EnvConfig
 from mudpit.env.functional import (
     HEADING_SAMPLES,
@@ -40,22 +46,11 @@ from mudpit.env.observation import observation_dim, observation_low
 from mudpit.env.render import render_rgb
 from mudpit.vehicle.params import VehicleParams
 
-ENV_ID = "MudPitEscape-v0"
 RESET_OPTIONS = ("scenario", "heading_index")
 
 # Module-level jits: every environment instance with the same bank shapes shares one executable.
 _reset = jax.jit(reset_to)
 _step = jax.jit(step_to)
-
-
-def register_envs() -> None:
-    """Register ``MudPitEscape-v0`` (idempotent; entry points are strings, so nothing heavy is imported)."""
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(
-            id=ENV_ID,
-            entry_point="mudpit.env.gym:MudPitEscapeEnv",
-            vector_entry_point="mudpit.env.gym:MudPitEscapeVectorEnv",
-        )
 
 
 def _spaces(cfg: EnvConfig):
@@ -130,17 +125,17 @@ class MudPitEscapeEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
         self.render_mode = render_mode
-        self._env, self.params = _build(
+        self._env, self.env_params = _build(
             scenario_set, scenario_ids, config, vehicle, heading_samples, config_overrides
         )
-        self.observation_space, self.action_space = _spaces(self.params.config)
+        self.observation_space, self.action_space = _spaces(self.env_params.config)
         self.state = None
         self._path: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = _checked_reset_options(options)
-        p = self.params
+        p = self.env_params
         scenario = _scenario_index(p, options.get("scenario"), self.np_random)
         heading = options.get("heading_index")
         if heading is None:
@@ -156,7 +151,7 @@ class MudPitEscapeEnv(gymnasium.Env):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
         a = _checked_actions(action, (2,))
-        obs, self.state, reward, info = _step(self.params, self.state, a)
+        obs, self.state, reward, info = _step(self.env_params, self.state, a)
         self._path.append(np.asarray(self.state.sensors.drum_pos[:2]))
         info = _scalar_info(info)
         return np.asarray(obs), float(reward), info["terminated"], info["truncated"], info
@@ -164,41 +159,43 @@ class MudPitEscapeEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.state is None:
             return None
-        s = self.params.bank.scenarios[int(self.state.scenario)]
-        points = jax.tree.map(np.asarray, machine_points(self.params.vehicle, self.state.vehicle))
-        title = f"{s.id}  t = {int(self.state.time) * self.params.config.dt:.1f} s"
+        s = self.env_params.bank.scenarios[int(self.state.scenario)]
+        points = jax.tree.map(np.asarray, machine_points(self.env_params.vehicle, self.state.vehicle))
+        title = f"{s.id}  t = {int(self.state.time) * self.env_params.config.dt:.1f} s"
         return render_rgb(s.a_m, s.b_m, s.depth, points, np.asarray(self._path), title)
 
 
-def _scenario_index(params: EnvParams, choice, rng) -> int:
+def _scenario_index(env_params: EnvParams, choice, rng) -> int:
     """A reset option (id, index or None = random) as a bank index; bad choices raise ``ValueError``."""
-    n = params.n_scenarios
+    n = env_params.n_scenarios
     if choice is None:
         return int(rng.integers(n))
     if isinstance(choice, str):
-        return params.index_of(choice)
+        return env_params.bank.index_of(choice)
     if isinstance(choice, (int, np.integer)) and not isinstance(choice, bool) and 0 <= choice < n:
         return int(choice)
     raise ValueError(f"scenario must be a scenario id or an index in [0, {n}), got {choice!r}")
 
 
 @functools.partial(jax.jit, static_argnames=("env", "num_envs"))
-def _vector_reset(env: MudPitEnv, num_envs: int, key, params: EnvParams):
+def _vector_reset(env: MudPitEnv, num_envs: int, key, env_params: EnvParams):
     key, sub = jax.random.split(key)
-    obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(sub, num_envs), params)
+    obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(sub, num_envs), env_params)
     return key, obs, state
 
 
 @jax.jit
-def _vector_reset_to(params: EnvParams, scenarios, headings):
-    return jax.vmap(reset_to, in_axes=(None, 0, 0))(params, scenarios, headings)
+def _vector_reset_to(env_params: EnvParams, scenarios, headings):
+    return jax.vmap(reset_to, in_axes=(None, 0, 0))(env_params, scenarios, headings)
 
 
 @functools.partial(jax.jit, static_argnames=("env", "num_envs"))
-def _vector_step(env: MudPitEnv, num_envs: int, key, state, actions, params: EnvParams):
+def _vector_step(env: MudPitEnv, num_envs: int, key, state, actions, env_params: EnvParams):
     key, sub = jax.random.split(key)
     keys = jax.random.split(sub, num_envs)
-    obs, state, reward, done, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(keys, state, actions, params)
+    obs, state, reward, done, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+        keys, state, actions, env_params
+    )
     return key, obs, state, reward, done, info
 
 
@@ -228,10 +225,10 @@ class MudPitEscapeVectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)
-        self._env, self.params = _build(
+        self._env, self.env_params = _build(
             scenario_set, scenario_ids, config, vehicle, heading_samples, config_overrides
         )
-        self.single_observation_space, self.single_action_space = _spaces(self.params.config)
+        self.single_observation_space, self.single_action_space = _spaces(self.env_params.config)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
@@ -244,7 +241,7 @@ class MudPitEscapeVectorEnv(VectorEnv):
         if seed is None:
             seed = int(self.np_random.integers(2**31))
         self._key = jax.random.PRNGKey(seed)
-        n, p = self.num_envs, self.params
+        n, p = self.num_envs, self.env_params
         if options:
             scen = _per_env(options.get("scenario", 0), n, "scenario")
             scenarios = np.array([_scenario_index(p, c, self.np_random) for c in scen], np.int32)
@@ -262,7 +259,7 @@ class MudPitEscapeVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         a = _checked_actions(actions, (self.num_envs, 2))
         self._key, obs, self.state, reward, done, info = _vector_step(
-            self._env, self.num_envs, self._key, self.state, a, self.params
+            self._env, self.num_envs, self._key, self.state, a, self.env_params
         )
         info = {k: np.asarray(v) for k, v in info.items()}
         done = np.asarray(done)
@@ -285,4 +282,4 @@ def _per_env(value, n: int, name: str) -> list:
     return [value] * n
 
 
-__all__ = ["ENV_ID", "MudPitEscapeEnv", "MudPitEscapeVectorEnv", "register_envs"]
+__all__ = ["ENV_ID", "MudPitEscapeEnv", "MudPitEscapeVectorEnv"]

@@ -1,4 +1,4 @@
-"""The observation of Eq. (7) and its normalisation (Section 3.1.1; SPEC section 4).
+"""The observation of Eq. (7) and its normalisation (Section 3.1.1).
 
 s_t = [v_x1, v_y1, omega_z1, delta, r_s, phi_s, mu_eff, g_c, h_sink], normalised as the paper says:
 
@@ -11,7 +11,7 @@ s_t = [v_x1, v_y1, omega_z1, delta, r_s, phi_s, mu_eff, g_c, h_sink], normalised
   the training set widened by the field's perturbation bound), g_c over [0, g_c_max] with g_c_max the
   steepest wall of all scenarios, and h_sink over [0, deepest pit of all scenario sets].
 
-h_sink follows SPEC 4: the drum's depth below the rim level (0 outside the pit, d at the bottom), so the
+h_sink is the drum's depth below the rim level (0 outside the pit, d at the bottom), so the
 climb height is d - h_sink.
 
 Values outside their bounds are clipped, for a stated reason: the observation goes to a network (and,
@@ -60,7 +60,7 @@ class ObservationInputs:
     phi_s_rad: jax.Array  # azimuth of the drum CG, atan2(x, y), in (-pi, pi]
     mu_eff: jax.Array  # effective adhesion over the drum's contact patch
     g_c: jax.Array  # local slope magnitude |grad z| under the drum
-    h_sink_m: jax.Array  # drum depth below the rim level (SPEC 4)
+    h_sink_m: jax.Array  # drum depth below the rim level: 0 outside the pit, d at the bottom
 
 
 @jax.tree_util.register_dataclass

@@ -1,8 +1,9 @@
-"""Terrain-Interaction Critical Reward (TICR), Eqs. (12)-(27) (Section 3.1.3; SPEC section 4).
+"""Terrain-Interaction Critical Reward (TICR), Eqs. (12)-(27) (Section 3.1.3).
 
 R_total = R_self + R_TAE + R_terminal (Eq. 27), with the dense ego-behaviour reward
 R_self = r_progress + r_speed + r_smooth + r_time (Eq. 20), the sparse terrain-attribute exploration
-reward R_TAE (Eqs. 21-25) and the terminal reward (Eq. 26).
+reward R_TAE (Eqs. 21-25) and the terminal reward (Eq. 26, plus the forfeit of an early failure; the
+weights and that addition are explained in :mod:`mudpit.env.config`).
 
 Each equation is a small pure function below; :func:`reward_step` composes them and carries every piece
 of per-episode memory in a :class:`RewardState` pytree of fixed-size arrays, so one step jits, vmaps over
@@ -42,8 +43,8 @@ class RewardSignals:
     theta_sw_filtered_deg: jax.Array  # filtered steering command of Eq. (11)
     v_filtered_mps: jax.Array  # filtered speed command of Eq. (11)
     success: jax.Array  # bool: the episode ends in success this step
-    failure: jax.Array  # bool: rollover or non-finite state this step
-    truncated: jax.Array  # bool: T_max reached this step
+    failure: jax.Array  # bool: the episode ends early this step (rollover, non-finite state, bad action)
+    timeout: jax.Array  # bool: T_max reached this step and it counts as a terminal timeout (Eq. 26)
 
 
 @jax.tree_util.register_dataclass
@@ -65,7 +66,7 @@ class RewardState:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class RewardTerms:
-    """Every term of one step, reported separately (SPEC 4)."""
+    """Every term of one step, reported separately."""
 
     progress: jax.Array  # r_progress, Eq. (12)
     speed: jax.Array  # r_speed, Eq. (13), <= 0
@@ -73,7 +74,8 @@ class RewardTerms:
     time: jax.Array  # r_time, Eq. (19), = -k_t,eff
     self_: jax.Array  # R_self, Eq. (20)
     tae: jax.Array  # R_TAE, Eq. (25), >= 0
-    terminal: jax.Array  # R_terminal, Eq. (26)
+    terminal: jax.Array  # R_terminal: Eq. (26) plus the forfeit below
+    forfeit: jax.Array  # the early-failure forfeit inside ``terminal`` (<= 0; 0 on every other step)
     total: jax.Array  # R_total, Eq. (27)
     difficulty: jax.Array  # D_t, Eq. (15)
     difficulty_smoothed: jax.Array  # D*_t, Eq. (17)
@@ -228,17 +230,25 @@ def exploration_reward(m_mu, m_best, delta_h, window_end, cfg: EnvConfig):
 # ---- terminal and total, Eqs. (26)-(27) -----------------------------------------------------------------
 
 
-def terminal_reward(success, failure, truncated, k_term):
+def terminal_reward(success, failure, timeout, k_term):
     """Eq. (26): +k_term on success, -k_term on timeout or failure, 0 on non-terminal steps.
 
-    The paper gives the timeout -k_term, and so do we, although the environment treats T_max as a
-    truncation (the value is bootstrapped, SPEC 4): the penalty says "not escaped in time", the bootstrap
-    says "the state is not absorbing"; both hold. A step flagged both success and failure (e.g. a rollover
-    on the rim) counts as a failure: an overturned machine has not escaped.
+    ``timeout`` is True only where reaching T_max is a terminal timeout (``EnvConfig.timeout =
+    "terminate"``); a truncated time limit pays nothing here. A step flagged both success and failure
+    (e.g. a rollover on the rim) counts as a failure: an overturned machine has not escaped.
     """
     success = jnp.asarray(success, dtype=bool)
-    bad = jnp.asarray(failure, dtype=bool) | jnp.asarray(truncated, dtype=bool)
+    bad = jnp.asarray(failure, dtype=bool) | jnp.asarray(timeout, dtype=bool)
     return jnp.where(bad, -k_term, jnp.where(success, k_term, 0.0))
+
+
+def failure_forfeit(failure, steps_left, forfeit_rate):
+    """The charge of an early failure for the ``steps_left`` = T_max - t steps it cuts short (<= 0).
+
+    Without it an episode that ends in a rollover at step t escapes the dense costs of its remaining
+    steps and pays less than one that waits for the timeout (see :mod:`mudpit.env.config`).
+    """
+    return jnp.where(jnp.asarray(failure, dtype=bool), -forfeit_rate * jnp.maximum(steps_left, 0), 0.0)
 
 
 def total_reward(r_self, r_tae, r_terminal):
@@ -326,7 +336,8 @@ def reward_step(rstate: RewardState, s: RewardSignals, cfg: EnvConfig) -> tuple[
         jnp.where(finite, x, zero) for x in (r_progress, r_speed, r_smooth, r_time, r_self, r_tae)
     )
     fired = fired & finite
-    r_term = terminal_reward(s.success, s.failure, s.truncated, cfg.k_term).astype(r_progress.dtype)
+    r_forfeit = failure_forfeit(s.failure, cfg.t_max - t, cfg.forfeit_rate).astype(r_progress.dtype)
+    r_term = terminal_reward(s.success, s.failure, s.timeout, cfg.k_term).astype(r_progress.dtype) + r_forfeit
     total = total_reward(r_self, r_tae, r_term)
 
     candidate = RewardState(
@@ -352,6 +363,7 @@ def reward_step(rstate: RewardState, s: RewardSignals, cfg: EnvConfig) -> tuple[
         self_=r_self,
         tae=r_tae,
         terminal=r_term,
+        forfeit=r_forfeit,
         total=total,
         difficulty=d_t,
         difficulty_smoothed=d_star,

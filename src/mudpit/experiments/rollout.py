@@ -98,6 +98,7 @@ def episode_summary(traj: dict, index: int = 0) -> dict:
         "success": bool(traj["success"][index][last]),
         "failure": bool(traj["failure"][index][last]),
         "truncated": bool(traj["truncated"][index][last]),
+        "timeout": bool(traj["timeout"][index][last]),
         "return": float(np.sum(np.asarray(traj["reward"][index]) * alive)),
         "max_climb_height_m": float(np.max(np.where(alive, traj["climb_height"][index], -np.inf))),
     }

@@ -19,7 +19,7 @@ import numpy as np
 from mudpit.experiments.simulate import constant_commands, rollout, settled, uniform_terrain
 from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M
 from mudpit.terrain.pit import max_climb_height
-from mudpit.terrain.scenarios import build_bank, get_scenario, scenario_set
+from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, build_bank, get_scenario, scenario_set
 from mudpit.vehicle.contact import static_axle_loads
 from mudpit.vehicle.model import Command, bank_terrain, init_state, step
 from mudpit.vehicle.params import G, VehicleParams
@@ -297,7 +297,7 @@ def check_rest_and_robustness(params: VehicleParams = VehicleParams(), n_envs: i
 
 
 # ----- 6. rigid-ground pit climbs and full-slip sinkage -------------------------------------------------
-RIGID_ESCAPES = ("extrap-mu0.68-b3.3-d0.50", "extrap-mu0.37-b3.3-d0.70")
+RIGID_ESCAPES = (TYPICAL_SCENARIOS["easy"], TYPICAL_SCENARIOS["hard"])
 RIGID_FAILS = ("train-mu0.35-b1.0-d0.96",)
 
 

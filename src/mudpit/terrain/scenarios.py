@@ -45,6 +45,13 @@ S_BM_EXTRAP = (1.8, 3.3, 4.8)
 S_D_EXTRAP = (0.10, 0.20, 0.30, 0.42, 0.50, 0.60, 0.70, 0.82, 0.90, 1.00)
 
 SET_NAMES = ("train", "interp", "extrap")
+TABLE_FORMATS = ("csv", "json")
+#: The three typical pits of Section 4.5.1 (extrapolation set, b_m = 3.3 m), by the paper's names.
+TYPICAL_SCENARIOS = {
+    "easy": "extrap-mu0.68-b3.3-d0.50",
+    "medium": "extrap-mu0.52-b3.3-d0.60",
+    "hard": "extrap-mu0.37-b3.3-d0.70",
+}
 #: Training/interpolation noise seeds are the scenario's index in Omega (0..863); extrapolation seeds
 #: start here, so the two ranges are disjoint by construction ("reseeding the Perlin noise", Sec. 4.1).
 EXTRAP_SEED_OFFSET = 100_000
@@ -216,8 +223,8 @@ def format_table(scenarios, fmt: str = "csv") -> str:
     rows = [asdict(s) for s in scenarios]
     if fmt == "json":
         return json.dumps(rows, indent=1)
-    if fmt != "csv":
-        raise ValueError(f"unknown format {fmt!r}; valid formats: csv, json")
+    if fmt not in TABLE_FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; valid formats: {', '.join(TABLE_FORMATS)}")
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=TABLE_COLUMNS, lineterminator="\n")
     writer.writeheader()
@@ -265,10 +272,13 @@ class ScenarioBank:
         )
 
     def index_of(self, scenario_id_: str) -> int:
+        """Position of a scenario id in this bank; ``ValueError`` listing a few valid ids otherwise."""
         for i, s in enumerate(self.scenarios):
             if s.id == scenario_id_:
                 return i
-        raise ValueError(f"scenario {scenario_id_!r} is not in this bank")
+        ids = [s.id for s in self.scenarios]
+        shown = ", ".join(ids[:4]) + (", ..." if len(ids) > 4 else "")
+        raise ValueError(f"scenario {scenario_id_!r} is not in this bank ({len(ids)}: {shown})")
 
 
 def build_bank(scenarios, config: AdhesionConfig = AdhesionConfig()) -> ScenarioBank:

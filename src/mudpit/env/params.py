@@ -1,0 +1,156 @@
+"""The environment params: the scenario bank, the settled start of every scenario, the coefficients.
+
+:func:`make_params` builds an :class:`EnvParams` once per scenario set. Everything in it is passed to
+every reset and step as an explicit argument: the adhesion bank of the training set is ~120 MB, and as
+an argument it is shared by all vmapped environments instead of being baked into the compiled program.
+
+Reset is an index: the settled start of every scenario (drum centre over the pit-bottom centre, the
+joint and rear frame behind it on the -y side, heading +y up the steepest wall as in the paper's field
+case, at rest) is computed once, vmapped, when the params are built. With training heading noise
+(``EnvConfig.heading_noise_rad`` = sigma > 0) each scenario is settled at ``heading_samples`` headings
+pi/2 + sigma z_k, z_k the normal quantiles at (k + 1/2) / K, and a reset draws one of them uniformly: a
+stratified stand-in for Gaussian noise that keeps reset free. (A re-settle at reset would cost several
+simulator steps, and gymnax's auto-reset evaluates the reset branch at *every* step.) Test sets use no
+heading noise, so their episodes are deterministic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import statistics
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.observation import ObservationBounds, scenario_observation_bounds
+from mudpit.terrain.scenarios import Scenario, ScenarioBank, build_bank, get_scenario, scenario_set
+from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, init_state, step
+from mudpit.vehicle.params import VehicleParams
+
+#: Headings settled per scenario when heading noise is on (K above); one when it is off.
+HEADING_SAMPLES = 8
+#: Settling time of a start state (s): init_state's default, long enough for the 3-s soil damping
+#: transient of a freshly placed machine to die out.
+SETTLE_SECONDS = 3.0
+
+
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["bank", "start_state", "start_sensors"],
+    meta_fields=["config", "vehicle", "bounds"],
+)
+@dataclass(frozen=True)
+class EnvParams:
+    """Everything an episode needs besides its state: the scenario bank, the settled starts and the
+    (static) coefficients. Build with :func:`make_params`."""
+
+    bank: ScenarioBank
+    start_state: VehicleState  # leaves (n_scenarios, n_headings, ...)
+    start_sensors: Sensors  # the sensor record of each settled start, same leading axes
+    config: EnvConfig
+    vehicle: VehicleParams
+    bounds: ObservationBounds
+
+    @property
+    def max_steps_in_episode(self) -> int:
+        """T_max (gymnax's name; rejax reads it for its evaluation loop)."""
+        return self.config.t_max
+
+    @property
+    def n_scenarios(self) -> int:
+        return len(self.bank)
+
+    @property
+    def n_headings(self) -> int:
+        return int(self.start_state.delta.shape[1])
+
+    @property
+    def scenario_ids(self) -> tuple[str, ...]:
+        return tuple(s.id for s in self.bank.scenarios)
+
+
+def heading_offsets(sigma_rad: float, samples: int) -> np.ndarray:
+    """Stratified heading noise: sigma times the N(0, 1) quantiles at (k + 1/2) / K; [0] when sigma = 0."""
+    if sigma_rad == 0.0:
+        return np.zeros(1)
+    if samples < 2:
+        raise ValueError(f"heading_samples must be >= 2 when heading noise is on, got {samples}")
+    normal = statistics.NormalDist()
+    return sigma_rad * np.array([normal.inv_cdf((k + 0.5) / samples) for k in range(samples)])
+
+
+@functools.partial(jax.jit, static_argnames=("vehicle",))
+def _settled_starts(bank: ScenarioBank, headings: jax.Array, vehicle: VehicleParams):
+    """(start state, sensors) of every scenario x heading, leaves (n, K, ...)."""
+
+    def one(index, heading):
+        terrain = bank_terrain(bank, index)
+        s = init_state(terrain, vehicle, heading_rad=heading, settle_seconds=SETTLE_SECONDS)
+        # One zero-command step more gives the sensor record of the settled machine, i.e. the
+        # observation at reset; the clock is set back so that an episode starts at t = 0.
+        s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle)
+        return dataclasses.replace(s, time=jnp.zeros_like(s.time)), sensors
+
+    per_heading = jax.vmap(one, in_axes=(None, 0))
+    return jax.vmap(per_heading, in_axes=(0, None))(jnp.arange(len(bank)), headings)
+
+
+def resolve_scenarios(scenario_set_name: str = "train", scenario_ids=None) -> tuple[Scenario, ...]:
+    """The scenarios of a set, or the listed ids of it (any set's ids when ``scenario_ids`` is given).
+
+    Unknown set names and ids raise ``ValueError`` listing the valid choices.
+    """
+    if scenario_ids is None:
+        return scenario_set(scenario_set_name)
+    if isinstance(scenario_ids, str):
+        scenario_ids = (scenario_ids,)
+    chosen = tuple(get_scenario(sid) for sid in scenario_ids)
+    if not chosen:
+        raise ValueError("scenario_ids must name at least one scenario")
+    return chosen
+
+
+def make_params(
+    scenarios,
+    config: EnvConfig = EnvConfig(),
+    vehicle: VehicleParams = VehicleParams(),
+    heading_samples: int = HEADING_SAMPLES,
+) -> EnvParams:
+    """Rasterise the scenarios into a bank, settle every start, fix the observation bounds.
+
+    The observation bounds are those of all three paper sets, whatever ``scenarios`` holds, so that a
+    policy sees one scaling in training and evaluation (see :mod:`mudpit.env.observation`).
+    """
+    if not isinstance(config, EnvConfig):
+        raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
+    if config.sw_max_deg > vehicle.steering.steering_wheel_max_deg:
+        raise ValueError(
+            f"EnvConfig.sw_max_deg = {config.sw_max_deg} exceeds the simulator's steering-wheel range "
+            f"{vehicle.steering.steering_wheel_max_deg} deg (the rest of the action range would be dead)"
+        )
+    if abs(config.dt - vehicle.control_dt_s) > 1e-9:
+        raise ValueError(
+            f"EnvConfig.dt = {config.dt} s must equal the simulator's control step {vehicle.control_dt_s} s"
+        )
+    bank = build_bank(scenarios)
+    offsets = heading_offsets(config.heading_noise_rad, heading_samples)
+    headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
+    start_state, start_sensors = _settled_starts(bank, headings, vehicle)
+    return EnvParams(
+        bank=bank,
+        start_state=start_state,
+        start_sensors=start_sensors,
+        config=config,
+        vehicle=vehicle,
+        bounds=scenario_observation_bounds(config, vehicle=vehicle),
+    )
+
+
+def config_from_kwargs(config: EnvConfig | None = None, **overrides) -> EnvConfig:
+    """An EnvConfig from keyword overrides (of ``config`` or the defaults); unknown keys are refused
+    with the valid ones listed."""
+    return EnvConfig.from_dict({**(config or EnvConfig()).to_dict(), **overrides})

@@ -1,0 +1,41 @@
+"""``import mudpit`` registers the Gymnasium environment cheaply, and ``"mudpit:MudPitEscape-v0"`` needs no
+import at all (each in a fresh interpreter, so nothing this test session imported can help)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+EASY = "train-mu0.70-b5.0-d0.16"
+_CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
+
+
+def _run(code: str) -> str:
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": _CACHE}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def test_import_mudpit_registers_without_loading_jax():
+    out = _run(
+        "import sys, mudpit, gymnasium\n"
+        "print('jax' in sys.modules, 'mudpit.env' in sys.modules)\n"
+        f"env = gymnasium.make('MudPitEscape-v0', scenario_ids=['{EASY}'])\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(obs.shape, info['scenario_id'])\n"
+    )
+    lines = out.split("\n")
+    assert lines[0] == "False False"  # registration imported neither JAX nor the environment
+    assert lines[1] == f"(9,) {EASY}"
+
+
+def test_module_prefixed_id_needs_no_import():
+    out = _run(
+        "import gymnasium\n"
+        f"env = gymnasium.make('mudpit:MudPitEscape-v0', scenario_ids=['{EASY}'])\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())\n"
+        "print(type(env.unwrapped).__name__, obs.shape, terminated, truncated)\n"
+    )
+    assert out.strip() == "MudPitEscapeEnv (9,) False False"
