@@ -225,6 +225,18 @@ def _cmd_rollout(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from mudpit.experiments.viewer import write_html, write_video
+
+    if args.out is None and args.video is None:
+        raise ValueError("give --out FILE.html, --video FILE.mp4|.gif or both")
+    if args.out is not None:
+        print(f"wrote {write_html(args.trajectories, args.out)}")
+    if args.video is not None:
+        print(f"wrote {write_video(args.trajectories, args.video, args.camera, args.fps, args.size)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -269,6 +281,15 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--seed", type=int, default=0, help="seed of the policy's randomness (default 0)")
     ro.add_argument("--json", action="store_true", help="print the summary as JSON")
     ro.set_defaults(func=_cmd_rollout)
+
+    vw = sub.add_parser("view", help="3-D replay of trajectory files: a self-contained HTML page, or a video")
+    vw.add_argument("trajectories", nargs="+", help="trajectory.npz files of one pit (from mudpit rollout)")
+    vw.add_argument("--out", help="replay page to write (.html)")
+    vw.add_argument("--video", help="video to write (.mp4 or .gif; needs Chromium and chromedriver)")
+    vw.add_argument("--camera", default="iso", choices=["iso", "top", "side", "follow"], help="video camera")
+    vw.add_argument("--fps", type=float, default=10.0, help="video frames per second (10 = real time)")
+    vw.add_argument("--size", help="video WIDTHxHEIGHT (default 1280x720 for MP4, 640x360 for GIF)")
+    vw.set_defaults(func=_cmd_view)
     return parser
 
 

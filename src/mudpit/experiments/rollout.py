@@ -7,7 +7,9 @@ steps are masked out by ``alive``), so every trajectory is exactly what one epis
 ``mudpit rollout --policy {random,heuristic} --scenario ID --out DIR`` writes
 
 * ``trajectory.npz`` - plain arrays (no pickles), one row per step: time, action, filtered commands,
-  drum position, yaw, reward and every info entry;
+  drum position, yaw, both bodies' poses (joint and rear-wheel positions, the axes of both frames),
+  articulation, oscillation, wheel slips and spins, drum sinkage, reward and every info entry, with a
+  format version (:func:`read_trajectory` refuses other versions; ``mudpit view`` replays the file);
 * ``path3d.png`` - the drum's path over the pit surface (paper Fig. 21 style);
 * ``climb_height.png`` - climb height d - h_sink against time, with the pit depth (Fig. 22 style);
 * ``adhesion_path.png`` - the adhesion met along the path, coloured by adhesion zone (Fig. 23 style).
@@ -18,6 +20,8 @@ from __future__ import annotations
 import functools
 import io
 import json
+import zipfile
+import zlib
 from pathlib import Path
 
 import jax
@@ -26,11 +30,34 @@ import numpy as np
 
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.agents.policy import RandomPolicy
-from mudpit.env.functional import ZONES, MudPitEnv, reset_to, step_to
+from mudpit.env.functional import ZONES, MudPitEnv, machine_points, reset_to, step_to
 from mudpit.experiments.io import atomic_write_bytes, save_figure
 from mudpit.terrain.pit import height
 
 POLICIES = {"random": RandomPolicy, "heuristic": RecoveryHeuristic}
+
+# Version 1 files (before the poses were recorded) carry no version entry; bump on any change of keys,
+# shapes or meaning so that old files are refused instead of misread.
+TRAJECTORY_FORMAT_VERSION = 2
+# What a replay needs besides the metadata; every entry is per step except ``start_pos``.
+TRAJECTORY_KEYS = (
+    "time_s",
+    "start_pos",
+    "drum_pos",
+    "joint_pos",
+    "rear_wheel_pos",
+    "front_axes",
+    "rear_axes",
+    "articulation",
+    "oscillation",
+    "wheel_slip",
+    "wheel_spin",
+    "drum_sinkage",
+    "mu_eff",
+    "climb_height",
+    "success",
+    "failure",
+)
 
 
 def make_policy(name: str):
@@ -58,12 +85,23 @@ def run_episodes(params, policy, policy_params, key, scenarios, heading_index=0)
             obs, state, pstate, done = carry
             action, pstate_next = policy.act(policy_params, pstate, obs, k_t, state, params)
             obs_next, state_next, reward, info = step_to(params, state, action)
+            sensors = state_next.sensors
+            pose = machine_points(params.vehicle, state_next.vehicle)
             record = {
                 "alive": ~done,
                 "action": action,
                 "command": state_next.command,
                 "drum_pos": state_next.sensors.drum_pos,
-                "yaw": state_next.sensors.yaw,
+                "yaw": sensors.yaw,
+                "joint_pos": pose.joint,
+                "rear_wheel_pos": pose.rear_wheels,
+                "front_axes": pose.front_axes,
+                "rear_axes": pose.rear_axes,
+                "articulation": sensors.articulation,
+                "oscillation": sensors.oscillation,
+                "wheel_slip": sensors.wheel_slip,
+                "wheel_spin": sensors.spin,
+                "drum_sinkage": sensors.drum_sinkage,
                 "obs": obs_next,
                 "reward": reward,
                 **{k: v for k, v in info.items() if k != "final_obs"},
@@ -113,10 +151,85 @@ def trajectory_arrays(traj: dict, index: int, dt: float) -> dict[str, np.ndarray
 
 
 def write_trajectory(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
-    """NPZ of plain arrays (``allow_pickle=False`` readable) plus the metadata as a JSON string array."""
+    """NPZ of plain arrays (``allow_pickle=False`` readable), the metadata as a JSON string array and the
+    format version."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, meta_json=np.array(json.dumps(meta)), **arrays)
+    np.savez_compressed(
+        buf, format_version=np.int32(TRAJECTORY_FORMAT_VERSION), meta_json=np.array(json.dumps(meta)), **arrays
+    )
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def read_trajectory(path) -> tuple[dict[str, np.ndarray], dict]:
+    """(arrays, metadata) of a file from :func:`write_trajectory`.
+
+    A missing, truncated or corrupt file, one of another format version, one that lacks an entry the
+    replay needs or holds a non-finite pose raises ``ValueError`` naming the file and the problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"trajectory file {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise ValueError(f"{path} is not a readable trajectory NPZ (truncated or corrupt?): {err}") from None
+    version = arrays.pop("format_version", None)
+    if version is None:
+        raise ValueError(
+            f"{path} has no format version (written before version {TRAJECTORY_FORMAT_VERSION}, without "
+            "the poses a replay needs); record it again with `mudpit rollout`"
+        )
+    if version.shape != () or int(version) != TRAJECTORY_FORMAT_VERSION:
+        raise ValueError(
+            f"{path} is trajectory format version {version}, this mudpit reads version "
+            f"{TRAJECTORY_FORMAT_VERSION}; record it again with `mudpit rollout`"
+        )
+    missing = [k for k in (*TRAJECTORY_KEYS, "meta_json") if k not in arrays]
+    if missing:
+        raise ValueError(f"{path} lacks the entries {missing}")
+    meta = json.loads(str(arrays.pop("meta_json")))
+    steps = arrays["time_s"].shape[0]
+    for k in TRAJECTORY_KEYS:
+        if k != "start_pos" and arrays[k].shape[:1] != (steps,):
+            raise ValueError(f"{path}: {k} has {arrays[k].shape[:1]} rows, time_s has {steps}")
+    for k in ("start_pos", "drum_pos", "joint_pos", "rear_wheel_pos", "front_axes", "rear_axes"):
+        if not np.all(np.isfinite(arrays[k])):
+            raise ValueError(f"{path}: {k} holds non-finite values")
+    return arrays, meta
+
+
+def episode_files(params, traj: dict, out_paths, meta: dict) -> list[Path]:
+    """Write episode ``i`` of a :func:`run_episodes` result to ``out_paths[i]`` with its outcome in the
+    metadata (``meta`` adds to it, e.g. the policy's name)."""
+    written = []
+    for i, path in enumerate(out_paths):
+        summary = episode_summary(traj, i)
+        scenario = params.bank.scenarios[int(traj["scenario"][i][0])]
+        episode_meta = {
+            "scenario": scenario.id,
+            "outcome": outcome_of(summary),
+            "dt_s": params.config.dt,
+            **meta,
+            **summary,
+        }
+        written.append(write_trajectory(path, trajectory_arrays(traj, i, params.config.dt), episode_meta))
+    return written
+
+
+def record_trajectories(
+    env_params, policy, policy_params, scenario_ids, out_dir, key=None, label: str | None = None
+) -> list[Path]:
+    """One episode per scenario id (each must be in ``env_params.bank``), written as
+    ``out_dir/<scenario id>.npz`` for ``mudpit view``; returns the paths.
+
+    ``label`` names the policy in the replay's legend (default: the policy's class name)."""
+    indices = [env_params.bank.index_of(sid) for sid in scenario_ids]
+    key = jax.random.PRNGKey(0) if key is None else key
+    traj = jax.tree.map(np.asarray, run_episodes(env_params, policy, policy_params, key, indices))
+    out = Path(out_dir)
+    meta = {"policy": label or type(policy).__name__}
+    return episode_files(env_params, traj, [out / f"{sid}.npz" for sid in scenario_ids], meta)
 
 
 # ---- figures --------------------------------------------------------------------------------------------
@@ -190,20 +303,24 @@ def plot_adhesion_path(scenario, arrays, path):
     return save_figure(fig, path)
 
 
+def outcome_of(summary: dict) -> str:
+    return "success" if summary["success"] else "failure" if summary["failure"] else "timeout"
+
+
 def rollout(policy_name: str, scenario_id: str, out_dir, seed: int = 0) -> dict:
     """Run one episode and write the trajectory and the three figures; returns the summary."""
     policy = make_policy(policy_name)
     env = MudPitEnv(scenario_ids=[scenario_id])
     params = env.default_params
-    traj = run_episodes(params, policy, (), jax.random.PRNGKey(seed), [0])
+    traj = jax.tree.map(np.asarray, run_episodes(params, policy, (), jax.random.PRNGKey(seed), [0]))
     summary = episode_summary(traj, 0)
     scenario = params.bank.scenarios[0]
     arrays = trajectory_arrays(traj, 0, params.config.dt)
-    outcome = "success" if summary["success"] else "failure" if summary["failure"] else "timeout"
+    outcome = outcome_of(summary)
     meta = {"policy": policy_name, "scenario": scenario_id, "seed": seed, "outcome": outcome, **summary}
     out = Path(out_dir)
     files = [
-        write_trajectory(out / "trajectory.npz", arrays, meta),
+        *episode_files(params, traj, [out / "trajectory.npz"], {"policy": policy_name, "seed": seed}),
         plot_path_3d(scenario, arrays, out / "path3d.png"),
         plot_climb_height(scenario, arrays, outcome, out / "climb_height.png"),
         plot_adhesion_path(scenario, arrays, out / "adhesion_path.png"),
