@@ -233,7 +233,11 @@ def _cmd_view(args) -> int:
     if args.out is not None:
         print(f"wrote {write_html(args.trajectories, args.out)}")
     if args.video is not None:
-        print(f"wrote {write_video(args.trajectories, args.video, args.camera, args.fps, args.size)}")
+        try:
+            print(f"wrote {write_video(args.trajectories, args.video, args.camera, args.fps, args.size)}")
+        except RuntimeError as err:  # no browser to render with, or the page failed in it
+            print(f"mudpit: error: {err}", file=sys.stderr)
+            return 1
     return 0
 
 
@@ -286,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("trajectories", nargs="+", help="trajectory.npz files of one pit (from mudpit rollout)")
     vw.add_argument("--out", help="replay page to write (.html)")
     vw.add_argument("--video", help="video to write (.mp4 or .gif; needs Chromium and chromedriver)")
-    vw.add_argument("--camera", default="iso", choices=["iso", "top", "side", "follow"], help="video camera")
+    vw.add_argument("--camera", default="iso", help="video camera: iso (default), top, side or follow")
     vw.add_argument("--fps", type=float, default=10.0, help="video frames per second (10 = real time)")
     vw.add_argument("--size", help="video WIDTHxHEIGHT (default 1280x720 for MP4, 640x360 for GIF)")
     vw.set_defaults(func=_cmd_view)

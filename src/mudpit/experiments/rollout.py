@@ -155,7 +155,10 @@ def write_trajectory(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     format version."""
     buf = io.BytesIO()
     np.savez_compressed(
-        buf, format_version=np.int32(TRAJECTORY_FORMAT_VERSION), meta_json=np.array(json.dumps(meta)), **arrays
+        buf,
+        format_version=np.int32(TRAJECTORY_FORMAT_VERSION),
+        meta_json=np.array(json.dumps(meta)),
+        **arrays,
     )
     return atomic_write_bytes(path, buf.getvalue())
 

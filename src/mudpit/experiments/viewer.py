@@ -8,12 +8,13 @@ legend that toggles each trajectory, play/pause, a time slider, and beside the s
 mu_eff and drum slip against time with a cursor on the slider's step. The mouse rotates, zooms and pans.
 
 Drawing library: three.js (MIT), vendored from its npm package (``viewer_assets/``, version in
-``THREE_VERSION``). Its minified core and WebGL module are about 0.75 MB, so the page for one 256-step
-trajectory is about 1.2 MB and the per-step data is a few kB; each step only moves two rigid groups per
-roller (a matrix per body) and extends the path's draw range, so playback stays at the display rate at
-256 steps and more. plotly.js, the other candidate, is about 4.6 MB minified by itself, a 3-D
-figure of it re-sends its traces to the graph on every animation frame, and it has no rigid-body
-transforms (each pose would be a new mesh per frame).
+``THREE_VERSION``). Its minified core and WebGL module are 0.75 MB (1.0 MB as the page's base64 data
+URLs), so the page for one 256-step trajectory is about 1.6 MB and four are about 2.0 MB. A step only
+re-poses two rigid groups per roller (one matrix per body) and extends the path's draw range; with the
+charts and the table that is about 2 ms for four trajectories in headless Chromium on this project's
+CPU, far inside a 60 Hz frame, and the drawing itself is one static scene for the GPU. plotly.js, the
+other candidate, is 4.8 MB minified by itself (plotly 7.2's bundle), nearly the whole 5 MB budget of a
+page before any data, and its 3-D traces have no rigid transforms: every pose would be new mesh data.
 
 ``--video FILE.mp4|.gif`` renders the page itself in headless Chromium (driven by Selenium, with the
 system's ``chromedriver``) from a chosen camera and encodes the frames with imageio (ffmpeg from
@@ -147,7 +148,12 @@ def vehicle_drawing(vehicle: VehicleParams = VehicleParams()) -> dict:
         {"body": "rear", "min": [-1.55, -0.75, 1.55], "max": [-0.3, 0.75, 2.95]},
     ]
     wheels = [
-        {"body": "front", "centre": vehicle.drum_centre.tolist(), "radius": DRUM.radius_m, "width": DRUM.width_m},
+        {
+            "body": "front",
+            "centre": vehicle.drum_centre.tolist(),
+            "radius": DRUM.radius_m,
+            "width": DRUM.width_m,
+        },
         *(
             {"body": "rear", "centre": c.tolist(), "radius": REAR_WHEEL.radius_m, "width": REAR_WHEEL.width_m}
             for c in vehicle.rear_wheel_centres
@@ -270,7 +276,8 @@ def write_html(trajectory_paths, out) -> Path:
 
 def chromium_paths() -> tuple[str, str]:
     """(browser, driver) executables; ``RuntimeError`` naming what to install when one is missing."""
-    browser = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
+    browsers = map(shutil.which, ("chromium", "chromium-browser", "google-chrome"))
+    browser = next((p for p in browsers if p), None)
     driver = shutil.which("chromedriver")
     if browser is None or driver is None:
         raise RuntimeError(
@@ -314,9 +321,8 @@ def open_page(driver, html_path, timeout_s: float = 60.0) -> None:
     from selenium.webdriver.support.ui import WebDriverWait
 
     driver.get(Path(html_path).resolve().as_uri())
-    WebDriverWait(driver, timeout_s).until(
-        lambda d: d.execute_script("return (window.mudpitViewer && window.mudpitViewer.ready) || window.mudpitError")
-    )
+    drawn_or_failed = "return (window.mudpitViewer && window.mudpitViewer.ready) || window.mudpitError"
+    WebDriverWait(driver, timeout_s).until(lambda d: d.execute_script(drawn_or_failed))
     error = driver.execute_script("return window.mudpitError || null")
     if error:
         raise RuntimeError(f"the replay page failed: {error}")
@@ -370,15 +376,10 @@ def write_video(
                 frames.append(np.asarray(Image.open(io.BytesIO(data)).convert("RGB")))
         encoded = Path(tmp) / f"video{kind}"
         if kind == ".mp4":
-            iio.imwrite(encoded, np.stack(frames), plugin="pyav" if _has_pyav() else None, fps=fps, codec="libx264")
+            # H.264 in yuv420p needs even sides only (checked above): no resize to ffmpeg's default 16
+            iio.imwrite(
+                encoded, np.stack(frames), plugin="FFMPEG", fps=fps, codec="libx264", macro_block_size=2
+            )
         else:
             iio.imwrite(encoded, np.stack(frames), duration=1000.0 / fps, loop=0)
         return atomic_write_bytes(out, encoded.read_bytes())
-
-
-def _has_pyav() -> bool:
-    try:
-        import av  # noqa: F401
-    except ImportError:
-        return False
-    return True

@@ -258,18 +258,18 @@ function drawReadout(step, items) {
 
 // ---- cameras -----------------------------------------------------------------------------------------
 let cameraMode = "orbit";
+const fixedCameras = {
+  iso: [-0.95 * reach, -1.3 * reach, 1.45 * reach],
+  top: [0, -0.02 * reach, 2.7 * reach],  // off the vertical a little: the orbit needs an up direction
+  side: [0, -2.3 * reach, 0.35 * reach],
+};
+const cameraNames = [...Object.keys(fixedCameras), "follow"];
 function placeCamera(name) {
-  const d = terrain.depth_m;
-  const target = new THREE.Vector3(0, 0, -0.4 * d);
-  const positions = {
-    iso: [-1.3 * reach, -1.75 * reach, 1.2 * reach],
-    top: [0, -0.02 * reach, 2.7 * reach],
-    side: [0, -2.3 * reach, 0.35 * reach],
-  };
+  if (!cameraNames.includes(name)) throw new Error(`unknown camera ${name}; cameras: ${cameraNames.join(", ")}`);
   cameraMode = name === "follow" ? "follow" : "orbit";
   if (name !== "follow") {
-    camera.position.set(...positions[name]);
-    controls.target.copy(target);
+    camera.position.set(...fixedCameras[name]);
+    controls.target.set(0, 0, -0.4 * terrain.depth_m);
     controls.update();
   }
 }
@@ -298,11 +298,15 @@ let playing = false;
 let playhead = 0;  // fractional step while playing
 let lastTime = null;
 
-function setStep(step) {
+function poseScene(step) {
   current = Math.max(0, Math.min(steps - 1, Math.round(step)));
-  slider.value = String(current);
   for (const item of items) showStep(item, current);
   if (cameraMode === "follow") follow(current);
+}
+
+function setStep(step) {
+  poseScene(step);
+  slider.value = String(current);
   clock.textContent = `t = ${((current + 1) * data.dt_s).toFixed(1)} s`;
   for (const chart of charts) drawChart(chart, current, items);
   drawReadout(current, items);
@@ -383,7 +387,7 @@ function prepareCapture(width, height, cameraName) {
 }
 
 function capture(step) {
-  setStep(step);
+  poseScene(step);  // the side panel is not in the video
   renderer.render(scene, camera);
   const ctx = hud.getContext("2d");
   ctx.drawImage(renderer.domElement, 0, 0);
@@ -402,9 +406,11 @@ function capture(step) {
   return hud.toDataURL("image/png");
 }
 
+// a link may name the moment and the camera: replay.html#step=120&camera=top
+const start = new URLSearchParams(window.location.hash.slice(1));
 resize();
-placeCamera("iso");
-setStep(0);
+placeCamera(start.get("camera") || "iso");
+setStep(Number(start.get("step") || 0));
 renderer.render(scene, camera);
 renderer.setAnimationLoop(frame);
 window.mudpitViewer = { ready: true, steps, setStep, setPlaying, placeCamera, prepareCapture, capture };
