@@ -230,6 +230,22 @@ def _cmd_rollout(args) -> int:
     return 0
 
 
+def _cmd_view(args) -> int:
+    from mudpit.experiments.viewer import write_html, write_video
+
+    if args.out is None and args.video is None:
+        raise ValueError("give --out FILE.html, --video FILE.mp4|.gif or both")
+    if args.out is not None:
+        print(f"wrote {write_html(args.trajectories, args.out)}")
+    if args.video is not None:
+        try:
+            print(f"wrote {write_video(args.trajectories, args.video, args.camera, args.fps, args.size)}")
+        except RuntimeError as err:  # no browser to render with, or the page failed in it
+            print(f"mudpit: error: {err}", file=sys.stderr)
+            return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     # choice lists come from the code that owns them
     from mudpit.experiments.rollout import POLICIES
@@ -278,6 +294,15 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--seed", type=int, default=0, help="seed of the policy's randomness (default 0)")
     ro.add_argument("--json", action="store_true", help="print the summary as JSON")
     ro.set_defaults(func=_cmd_rollout)
+
+    vw = sub.add_parser("view", help="3-D replay of trajectory files: a self-contained HTML page, or a video")
+    vw.add_argument("trajectories", nargs="+", help="trajectory.npz files of one pit (from mudpit rollout)")
+    vw.add_argument("--out", help="replay page to write (.html)")
+    vw.add_argument("--video", help="video to write (.mp4 or .gif; needs Chromium and chromedriver)")
+    vw.add_argument("--camera", default="iso", help="video camera: iso (default), top, side or follow")
+    vw.add_argument("--fps", type=float, default=10.0, help="video frames per second (10 = real time)")
+    vw.add_argument("--size", help="video WIDTHxHEIGHT (default 1280x720 for MP4, 640x360 for GIF)")
+    vw.set_defaults(func=_cmd_view)
     return parser
 
 
