@@ -2,18 +2,21 @@
 
 python benchmarks/reward_terms.py [--random-seeds 8] [--gamma 0.99] [--json]
 
-Prints, for the recovery heuristic and the uniform random policy on the easy, medium and hard pits of
-Section 4.5.1, the outcome and the episode sum of every reward term (Eqs. 12-27), the undiscounted and
-the discounted return, and how often the exploration reward fired. The random policy's rows are means
-over ``--random-seeds`` episodes. Keyword overrides of the reward weights: ``--set k_p=10 k_term=80``.
+Prints, for the recovery heuristic, the uniform random policy and straight climbs at full and at half
+throttle on the easy, medium and hard pits of Section 4.5.1, the outcome and the episode sum of every
+reward term (Eqs. 12-27), the undiscounted and the discounted return, and how often the exploration
+reward fired. The random policy's rows are means over ``--random-seeds`` episodes. Override any
+EnvConfig field with ``--set k_p=10 k_term=80``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from mudpit.agents import RandomPolicy, RecoveryHeuristic
@@ -22,6 +25,17 @@ from mudpit.experiments.rollout import run_episodes
 from mudpit.terrain.scenarios import TYPICAL_SCENARIOS
 
 TERMS = ("r_progress", "r_speed", "r_smooth", "r_time", "r_tae", "r_terminal")
+
+
+@dataclass(frozen=True)
+class ConstantAction:
+    """Holds the action given as its params (one compiled rollout serves every constant action)."""
+
+    def init(self, key):
+        return ()
+
+    def act(self, params, pstate, obs, key, env_state=None, env_params=None):
+        return jnp.asarray(params, jnp.float32), pstate
 
 
 def episode_table(traj: dict, gamma: float) -> list[dict]:
@@ -78,6 +92,12 @@ def main() -> None:
     )
     for name, row in zip(names, episode_table(heuristic, args.gamma), strict=True):
         table.append({"policy": "heuristic", "pit": name, **row})
+    for label, action in (("straight, full throttle", (0.0, 1.0)), ("straight, half throttle", (0.0, 0.5))):
+        traj = run_episodes(
+            env_params, ConstantAction(), jnp.asarray(action), jax.random.PRNGKey(0), [0, 1, 2]
+        )
+        for name, row in zip(names, episode_table(jax.tree.map(np.asarray, traj), args.gamma), strict=True):
+            table.append({"policy": label, "pit": name, **row})
     n = args.random_seeds
     scen = np.repeat(np.arange(3), n)
     random = jax.tree.map(

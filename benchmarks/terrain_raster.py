@@ -6,12 +6,12 @@ python benchmarks/terrain_raster.py [--set train]
 import argparse
 import time
 
-from mudpit.terrain.scenarios import build_bank, scenario_set
+from mudpit.terrain.scenarios import SET_NAMES, build_bank, scenario_set
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--set", default="train", choices=["train", "interp", "extrap"])
+    parser.add_argument("--set", default="train", choices=SET_NAMES)
     args = parser.parse_args()
     scenarios = scenario_set(args.set)
     build_bank(scenarios[:2])  # warm-up: imports, first JAX dispatch

@@ -11,7 +11,12 @@ _CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(Path(__file__).resolve().parents
 
 
 def _run(code: str) -> str:
-    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": _CACHE}
+    # the suite's persistent compilation cache (tests/conftest.py), so the settling program is compiled once
+    env = {
+        **os.environ,
+        "JAX_COMPILATION_CACHE_DIR": _CACHE,
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.5",
+    }
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout
@@ -34,8 +39,7 @@ def test_module_prefixed_id_needs_no_import():
     out = _run(
         "import gymnasium\n"
         f"env = gymnasium.make('mudpit:MudPitEscape-v0', scenario_ids=['{EASY}'])\n"
-        "obs, _ = env.reset(seed=0)\n"
-        "obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())\n"
-        "print(type(env.unwrapped).__name__, obs.shape, terminated, truncated)\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(type(env.unwrapped).__name__, obs.shape, info['scenario_id'])\n"
     )
-    assert out.strip() == "MudPitEscapeEnv (9,) False False"
+    assert out.strip() == f"MudPitEscapeEnv (9,) {EASY}"

@@ -305,3 +305,17 @@ def test_extended_observation_and_whole_machine_success(variant):
     assert bool(info["success"])
     # the rear wheels leave the pit well after the drum (the 3.18 m wheelbase at ~1.5 m/s)
     assert t - first_rim_exit >= 15
+
+
+def test_progress_cannot_be_farmed_by_rocking(params, jreset, jstep):
+    """Eq. (12) telescopes: rocking forward and back earns k_p (r_final - r_0), however often it turns,
+    so the progress of a rocking episode is no more than that of driving straight to where it ended."""
+    _, state = jreset(params, SCENARIOS.index(MEDIUM), 0)
+    r0 = float(np.hypot(*np.asarray(state.sensors.drum_pos[:2])))
+    rocking = ([[0.0, 1.0]] * 6 + [[0.0, -1.0]] * 6) * 5
+    _, out = run(jstep, params, state, rocking)
+    progress = np.array([float(o[2]["r_progress"]) for o in out])
+    r_final = float(out[-1][2]["r_s"])
+    assert np.sum(progress > 0) >= 10 and np.sum(progress < 0) >= 10  # it really went back and forth
+    assert progress.sum() == pytest.approx(params.config.k_p * (r_final - r0), abs=1e-3)
+    assert progress[progress > 0].sum() > 2 * progress.sum()  # the forward legs alone would pay far more

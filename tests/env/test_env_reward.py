@@ -26,7 +26,7 @@ from mudpit.env.reward import (
 
 CFG = EnvConfig()
 #: The exploration-reward cases below are worked by hand with a gain of 50 (the equations, not the default)
-TAE = dict(k_mu=50.0, eta_mu=0.9, t_win=10)
+TAE = dict(k_mu=50.0, eta_mu=0.9, t_win=10, eps_h_m=0.02)
 
 
 def signals(**kw):
@@ -213,7 +213,7 @@ def test_window_max_is_over_exactly_the_last_t_win_steps():
 
 
 def test_record_decays_by_eta_each_window_and_holds_between():
-    cfg = EnvConfig(t_win=4)  # no climb, so R_TAE never fires and only forgetting acts
+    cfg = EnvConfig(t_win=4, eta_mu=0.9)  # no climb, so R_TAE never fires and only forgetting acts
     _, terms = run(cfg, [dict(mu_eff=0.43)] * 12)
     m_best = [float(t.m_best) for t in terms]
     expect = [1.0] * 3 + [0.9] * 4 + [0.81] * 4 + [0.729]

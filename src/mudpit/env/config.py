@@ -21,8 +21,9 @@ what it is there to discourage, and the sparse terms are worth a few seconds (TA
   step, a smooth one nearly 0;
 * time, Eq. (19): k_t,eff = 0.1 per step, 25.6 over a full episode: as large as the progress of an
   escape, "moderate" beside the terminal reward;
-* exploration, Eqs. (21)-(25): k_mu = 20. A record broken by 0.1-0.3 of A_perlin pays 2-6, the
-  progress of 2-6 steps, a handful of times in an episode that climbs across the field;
+* exploration, Eqs. (21)-(25): k_mu = 40, with a record that decays 0.8 per 0.5-s window. A record
+  broken by 0.05-0.1 of A_perlin pays 2-4, the progress of 2-4 steps, about once per escape of the
+  typical pits (it never fired there with the earlier 0.9 per 1-s window);
 * terminal, Eq. (26): k_term = 50, about twice the progress of an escape and above the dense cost of a
   stalled episode's first 150 steps, so finishing decides the return without drowning the dense terms.
 
@@ -117,27 +118,29 @@ class EnvConfig:
     k_t_eff: float = 0.1
 
     # ---- terrain-attribute exploration, Eqs. (21)-(25) --------------------------------------------------
-    # k_mu: 20 per unit of relative adhesion above the record; a typical record break of 0.1-0.3 gives
-    # 2-6, the progress of 2-6 steps at speed
-    k_mu: float = 20.0
+    # k_mu: 40 per unit of relative adhesion above the record; the record breaks of the reference
+    # controllers on the typical pits (0.05-0.1 above the bar) pay 2-4, the progress of 2-4 steps at speed
+    k_mu: float = 40.0
     a_perlin: float = 0.03  # A_perlin, Eq. (21): the paper's value (and the terrain layer's bound)
     # rho_mu: EMA weight on the previous smoothed adhesion, mu~_t = rho mu~_{t-1} + (1 - rho) mu_eff_t.
     # 0.7 is a 0.33 s time constant: it removes step-to-step contact jitter but follows a patch change
     # within a few steps (at 1 m/s the drum crosses a 0.1 m terrain cell per step)
     rho_mu: float = 0.7
-    # T_win: 10 steps = 1 s, 25 windows per episode; long enough for a climb of >= eps_h to show
-    t_win: int = 10
-    # eta_mu: 0.9 per window. With M_best(0) = 1 the record sits at 0.9^k after k windows, so the
-    # threshold 0.9^k + delta_mu is 0.70 after 4 s, 0.40 after 10 s: the decay is slow enough to keep
-    # the bonus rare and fast enough that it can fire within a 25.6 s episode (0.95 would hold the
-    # threshold above 0.5 for 15 s)
-    eta_mu: float = 0.9
+    # T_win: 5 steps = 0.5 s, 51 windows per episode. At climbing speed (~1 m/s) the drum crosses half a
+    # metre per window, a fifth of the noise's 2.5 m wavelength (0.4 /m), so a window sees one patch
+    t_win: int = 5
+    # eta_mu: 0.8 per window. With M_best(0) = 1 the bar eta^k + delta_mu is 0.56 after 1.5 s and 0.26
+    # after 3.5 s: low enough for the field's usual maxima (0.2-0.6) to break it within the 3-4 s
+    # escapes of the uncalibrated simulator, and still a bar that only a better patch than the last
+    # record clears. With 0.9 per 1 s window (the "slow decay" the paper asks for, at its 15-23 s
+    # escapes) the reference controllers' escapes here never fired it (benchmarks/reward_terms.py).
+    eta_mu: float = 0.8
     # delta_mu: 0.05 in units of A_perlin (0.0015 in adhesion), above contact-patch jitter, far below
     # the field's +-1 range
     delta_mu: float = 0.05
-    # eps_h: 2 cm of climb per window; more than sinkage jitter of a stationary drum, less than any
-    # real climb (0.1 m/s up a 20 % slope gives 2 cm/s)
-    eps_h_m: float = 0.02
+    # eps_h: 1 cm of climb per 0.5-s window (2 cm/s); more than the sinkage jitter of a stationary
+    # drum, less than any real climb (0.1 m/s up a 20 % slope gives 2 cm/s)
+    eps_h_m: float = 0.01
 
     # ---- terminal, Eq. (26) -----------------------------------------------------------------------------
     # +k_term on success, -k_term on failure or (timeout = "terminate") timeout; see the module docstring
