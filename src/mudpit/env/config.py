@@ -12,23 +12,29 @@ what it is there to discourage, and the sparse terms are worth a few seconds (TA
 
 * progress, Eq. (12): k_p = 1 / (v_max_base dt) = 6.67 per metre, so a drum climbing radially at the
   top of the easy-terrain speed band (1.5 m/s) earns +1 per step. Its episode sum telescopes to
-  k_p (r_final - r_0), 20-37 for the typical pits and the largest rims, whatever the driving;
+  k_p (r_final - r_0): about 22 for an escape of the typical pits (b_m = 3.3 m), at most 37 for the
+  largest rims, however the machine drove;
 * speed band, Eq. (13): k_v = 1 per m/s. Standing still costs k_v v_min_eff = 0.2 per step;
   overspeeding by 1 m/s costs 1 per step, more than the 0.67 of extra progress the speed brings, so the
   band binds step by step;
 * smoothness, Eq. (18): k_a = 4. A full steering reversal passes 0.25 * 2 = 0.5 of the normalised range
   through the filter in one step and costs 4 * 0.5^2 = 1; a uniformly random policy pays about 0.2 per
   step, a smooth one nearly 0;
-* time, Eq. (19): k_t,eff = 0.1 per step, 25.6 over a full episode: as large as the progress of an
-  escape, "moderate" beside the terminal reward;
+* time, Eq. (19): k_t,eff = 0.1 per step, 25.6 over a full episode: about the progress of an escape,
+  "moderate" beside the terminal reward;
 * exploration, Eqs. (21)-(25): k_mu = 40, with a record that decays 0.8 per 0.5-s window. A record
-  broken by 0.05-0.1 of A_perlin pays 2-4, the progress of 2-4 steps, about once per escape of the
+  broken by 0.05-0.2 of A_perlin pays 2-9, the progress of 2-9 steps, once or twice per escape of the
   typical pits (it never fired there with the earlier 0.9 per 1-s window);
-* terminal, Eq. (26): k_term = 50, about twice the progress of an escape and above the dense cost of a
-  stalled episode's first 150 steps, so finishing decides the return without drowning the dense terms.
+* terminal, Eq. (26): k_term = 50, about twice the progress of an escape and the cost of 170 steps
+  stalled (0.3 per step), so finishing decides the return without drowning the dense terms.
 
-The per-term episode sums of the recovery heuristic and the random policy on the three typical pits
-are printed by ``python benchmarks/reward_terms.py`` (the README shows them).
+Measured (``python benchmarks/reward_terms.py``, which prints every term; the README has the table): the
+recovery heuristic's escapes of the easy and medium pits sum to progress +22.5, speed -1 to -2,
+smoothness -0.2, time -4, exploration +2.6 to +3.8, terminal +50 (return 69-71); its timeout in the
+hard pit to -104; the random policy's timeouts to -134 to -149, with smoothness -40 and speed -35 to
+-41 the terms that set it apart. Undiscounted, a straight climb at half throttle now beats one at full
+throttle (73.7 against 66.7 on the easy pit; the speed band charges the overspeed), while the discount
+still rewards the earlier finish (49.9 against 46.1 at gamma 0.99).
 
 Outcome order. With these weights the undiscounted and the discounted (gamma = 0.99) returns order
 success > timeout > early failure (tests/env/test_env_returns.py builds the three cases). Eq. (26)
@@ -44,7 +50,9 @@ default (``timeout = "terminate"``) reaching T_max ends the episode as terminate
 discount 0, for every client (gymnax's ``done`` and ``discount``, Gymnasium's ``terminated``, SB3,
 rejax). ``timeout = "truncate"`` is the time-limit-free alternative: no terminal reward at T_max, the
 episode is truncated (Gymnasium ``truncated``, gymnax ``info["truncated"]``, ``info["discount"]`` 1),
-and a learner that reads the discount bootstraps the value there.
+and a learner that reads the discount bootstraps the value there. gymnax's ``done`` is True at T_max
+in both modes, so rejax 0.1.3 and PureJaxRL, which compute their targets with ``1 - done``, treat a
+truncated time limit as terminal (without the penalty).
 """
 
 from __future__ import annotations
