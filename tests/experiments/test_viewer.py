@@ -137,6 +137,11 @@ def test_trajectories_of_different_pits_are_refused(recorded, tmp_path):
     other = write_trajectory(tmp_path / "other.npz", arrays, {**meta, "scenario": "train-mu0.35-b1.0-d0.08"})
     with pytest.raises(ValueError, match="different pits"):
         viewer.write_html([recorded, other], tmp_path / "page.html")
+    # a pit that is no longer the one this mudpit builds for that id
+    moved = write_trajectory(tmp_path / "moved.npz", arrays, {**meta, "noise_seed": meta["noise_seed"] + 1})
+    with pytest.raises(ValueError, match="noise_seed"):
+        viewer.write_html([moved], tmp_path / "page.html")
+    assert not (tmp_path / "page.html").exists()
 
 
 # ---- the page -------------------------------------------------------------------------------------------
@@ -233,12 +238,13 @@ def test_gymnasium_record_video_writes_the_rgb_array_frames(tmp_path):
     from gymnasium.wrappers import RecordVideo
 
     env = gymnasium.make("MudPitEscape-v0", scenario_ids=[EASY], render_mode="rgb_array")
-    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda episode: True, disable_logger=True)
+    folder = tmp_path / "videos"  # a new folder: RecordVideo warns when it writes into an existing one
+    env = RecordVideo(env, str(folder), episode_trigger=lambda episode: True, disable_logger=True)
     env.reset(seed=0)
     for _ in range(4):
         env.step(np.array([0.0, 1.0], np.float32))
     env.close()
-    (video,) = tmp_path.glob("*.mp4")
+    (video,) = folder.glob("*.mp4")
     frames = iio.imread(video, index=None)
     assert frames.shape[0] == 5 and frames.shape[1:3] == (480, 480)  # the reset frame and four steps
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).max() > 50  # the machine moved

@@ -191,7 +191,12 @@ def read_trajectory(path) -> tuple[dict[str, np.ndarray], dict]:
     missing = [k for k in (*TRAJECTORY_KEYS, "meta_json") if k not in arrays]
     if missing:
         raise ValueError(f"{path} lacks the entries {missing}")
-    meta = json.loads(str(arrays.pop("meta_json")))
+    try:
+        meta = json.loads(str(arrays.pop("meta_json")))
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: its metadata is not valid JSON ({err})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: its metadata is not a JSON object")
     steps = arrays["time_s"].shape[0]
     for k in TRAJECTORY_KEYS:
         if k != "start_pos" and arrays[k].shape[:1] != (steps,):
@@ -211,6 +216,12 @@ def episode_files(params, traj: dict, out_paths, meta: dict) -> list[Path]:
         scenario = params.bank.scenarios[int(traj["scenario"][i][0])]
         episode_meta = {
             "scenario": scenario.id,
+            # the pit it was driven on, so that a replay can check it draws the same one
+            "depth_m": scenario.depth,
+            "a_m": scenario.a_m,
+            "b_m": scenario.b_m,
+            "mu_base": scenario.mu_base,
+            "noise_seed": scenario.noise_seed,
             "outcome": outcome_of(summary),
             "dt_s": params.config.dt,
             **meta,
@@ -227,6 +238,9 @@ def record_trajectories(
     ``out_dir/<scenario id>.npz`` for ``mudpit view``; returns the paths.
 
     ``label`` names the policy in the replay's legend (default: the policy's class name)."""
+    scenario_ids = list(scenario_ids)
+    if not scenario_ids or len(set(scenario_ids)) != len(scenario_ids):
+        raise ValueError(f"scenario_ids must name one or more distinct scenarios, got {scenario_ids}")
     indices = [env_params.bank.index_of(sid) for sid in scenario_ids]
     key = jax.random.PRNGKey(0) if key is None else key
     traj = jax.tree.map(np.asarray, run_episodes(env_params, policy, policy_params, key, indices))

@@ -29,6 +29,7 @@ import io
 import json
 import shutil
 import tempfile
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -91,11 +92,20 @@ def terrain_data(scenario_id: str, meta: dict) -> dict:
     The recorded pit geometry must match this mudpit's scenario of that id (refused otherwise), so the
     drawn pit is the one the episode was driven on."""
     scenario = get_scenario(scenario_id)
-    for key, value in (("depth_m", scenario.depth), ("a_m", scenario.a_m), ("b_m", scenario.b_m)):
-        if key in meta and not np.isclose(meta[key], value, rtol=1e-6):
+    here = {
+        "depth_m": scenario.depth,
+        "a_m": scenario.a_m,
+        "b_m": scenario.b_m,
+        "mu_base": scenario.mu_base,
+        "noise_seed": scenario.noise_seed,
+    }
+    for key, value in here.items():
+        if key not in meta:
+            raise ValueError(f"the trajectory's metadata lacks {key!r}, which names its pit")
+        if not np.isclose(meta[key], value, rtol=1e-6):
             raise ValueError(
-                f"scenario {scenario_id} has {key} = {value:.4f} here but the trajectory was recorded "
-                f"with {meta[key]:.4f}; record it again with this mudpit"
+                f"scenario {scenario_id} has {key} = {value} here but the trajectory was recorded "
+                f"with {meta[key]}; record it again with this mudpit"
             )
     bank = build_bank([scenario])
     reach = max(scenario.a_m, scenario.b_m) + GROUND_MARGIN_M
@@ -288,6 +298,15 @@ def chromium_paths() -> tuple[str, str]:
 
 
 @contextlib.contextmanager
+def _exec_only_fork():
+    """Silence JAX's warning on fork for a subprocess that execs at once (chromedriver, ffmpeg): no
+    Python runs in the child, so the deadlock it warns of cannot happen."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+        yield
+
+
+@contextlib.contextmanager
 def headless_chromium(width_px: int = 1400, height_px: int = 900):
     """A Selenium WebDriver on headless Chromium with software WebGL; the browser's console is kept
     (``driver.get_log("browser")``)."""
@@ -309,7 +328,8 @@ def headless_chromium(width_px: int = 1400, height_px: int = 900):
     ):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=options)
+    with _exec_only_fork():
+        driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=options)
     try:
         yield driver
     finally:
@@ -318,11 +338,16 @@ def headless_chromium(width_px: int = 1400, height_px: int = 900):
 
 def open_page(driver, html_path, timeout_s: float = 60.0) -> None:
     """Load a replay page and wait until its scene has drawn; a page error is raised with its text."""
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.support.ui import WebDriverWait
 
     driver.get(Path(html_path).resolve().as_uri())
     drawn_or_failed = "return (window.mudpitViewer && window.mudpitViewer.ready) || window.mudpitError"
-    WebDriverWait(driver, timeout_s).until(lambda d: d.execute_script(drawn_or_failed))
+    try:
+        WebDriverWait(driver, timeout_s).until(lambda d: d.execute_script(drawn_or_failed))
+    except TimeoutException:
+        log = [e["message"] for e in driver.get_log("browser")]
+        raise RuntimeError(f"the replay page did not draw within {timeout_s:.0f} s; console: {log}") from None
     error = driver.execute_script("return window.mudpitError || null")
     if error:
         raise RuntimeError(f"the replay page failed: {error}")
@@ -377,9 +402,10 @@ def write_video(
         encoded = Path(tmp) / f"video{kind}"
         if kind == ".mp4":
             # H.264 in yuv420p needs even sides only (checked above): no resize to ffmpeg's default 16
-            iio.imwrite(
-                encoded, np.stack(frames), plugin="FFMPEG", fps=fps, codec="libx264", macro_block_size=2
-            )
+            with _exec_only_fork():
+                iio.imwrite(
+                    encoded, np.stack(frames), plugin="FFMPEG", fps=fps, codec="libx264", macro_block_size=2
+                )
         else:
             iio.imwrite(encoded, np.stack(frames), duration=1000.0 / fps, loop=0)
         return atomic_write_bytes(out, encoded.read_bytes())

@@ -99,7 +99,7 @@ function textSprite(text, position, size) {
   ctx.textBaseline = "middle";
   ctx.fillStyle = "#111";
   ctx.fillText(text, 32, 34);
-  const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(canvas), depthTest: false }));
+  const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(canvas) }));
   sprite.position.copy(position);
   sprite.scale.set(size, size, 1);
   return sprite;
@@ -275,15 +275,16 @@ function placeCamera(name) {
 }
 
 function follow(step) {
-  // behind and above the first shown roller, looking along its front frame
+  // behind and above the first shown roller, looking past its drum along its front frame
   const item = items.find((i) => i.visible) || items[0];
   const r = item.run;
   const k = Math.min(step, r.steps - 1);
   const drum = new THREE.Vector3(r.drum[3 * k], r.drum[3 * k + 1], r.drum[3 * k + 2]);
   const heading = new THREE.Vector3(r.front_axes[9 * k], r.front_axes[9 * k + 3], 0).normalize();
-  camera.position.copy(drum).addScaledVector(heading, -13).add(new THREE.Vector3(0, 0, 6));
-  controls.target.copy(drum);
-  camera.lookAt(drum);
+  const ahead = drum.clone().addScaledVector(heading, 1.5);
+  camera.position.copy(drum).addScaledVector(heading, -13).add(new THREE.Vector3(0, 0, 8));
+  controls.target.copy(ahead);
+  camera.lookAt(ahead);
 }
 
 // ---- playback ----------------------------------------------------------------------------------------
