@@ -404,7 +404,7 @@ function capture(step) {
     ctx.fillStyle = "#111";
     ctx.fillText(`${item.run.label}: ${item.run.outcome}`, size * 1.7, size * (2.5 + 1.3 * j));
   });
-  return hud.toDataURL("image/png");
+  return hud.toDataURL("image/jpeg", 0.95);  // quicker to encode and pass than PNG; H.264 and GIF lose more
 }
 
 // a link may name the moment and the camera: replay.html#step=120&camera=top
