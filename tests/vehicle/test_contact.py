@@ -8,11 +8,10 @@ from mudpit.terrain.scenarios import get_scenario
 from mudpit.vehicle.contact import (
     bekker_normal_force,
     contact_forces,
-    contact_layout,
     deepest_disc_point,
     lyasko_slip_sinkage_factor,
-    static_axle_loads,
 )
+from mudpit.vehicle.geometry import contact_layout, static_axle_loads, vehicle_geometry
 from mudpit.vehicle.params import VehicleParams
 
 P = VehicleParams()
@@ -40,6 +39,7 @@ def _flat_contact(params, depth, dig, velocity=None, spin=None, mu=0.5):
     centre = jnp.stack([jnp.zeros(e), jnp.zeros(e), jnp.asarray(lay.radius - depth, jnp.float32)])
     return contact_forces(
         params,
+        vehicle_geometry(params),
         InclinedPlane(0.0, 0.0),
         centre,
         jnp.tile(jnp.array([[0.0], [1.0], [0.0]]), (1, e)),
@@ -120,7 +120,18 @@ def test_tangential_force_never_leaves_the_friction_circle(mud):
         vel = jnp.asarray(rng.normal(0, 2, (3, e)), jnp.float32)
         omega = jnp.asarray(rng.normal(0, 0.5, (3, e)), jnp.float32)
         spin = jnp.asarray(rng.normal(0, 3, e), jnp.float32)
-        c = contact_forces(params, InclinedPlane(0.0, 0.1), centre, axle, vel, omega, spin, mu, jnp.zeros(e))
+        c = contact_forces(
+            params,
+            vehicle_geometry(params),
+            InclinedPlane(0.0, 0.1),
+            centre,
+            axle,
+            vel,
+            omega,
+            spin,
+            mu,
+            jnp.zeros(e),
+        )
         ft = np.linalg.norm(np.asarray(c.tangential_force), axis=0)
         assert np.all(ft <= np.asarray(mu * c.normal_force) * (1 + 1e-5) + 1e-3)
         assert np.all(np.asarray(c.normal_force) >= 0.0)
@@ -145,6 +156,7 @@ def test_contact_forces_jit_and_vmap():
             lambda z: (
                 contact_forces(
                     P,
+                    vehicle_geometry(P),
                     InclinedPlane(0.0, 0.0),
                     jnp.stack([jnp.zeros(e), jnp.zeros(e), jnp.asarray(lay.radius) - z]),
                     jnp.tile(jnp.array([[0.0], [1.0], [0.0]]), (1, e)),
@@ -203,6 +215,7 @@ def test_rim_sweep_reports_about_2cm_and_the_flat_ground_force():
     def one(c, a):
         return contact_forces(
             P,
+            vehicle_geometry(P),
             sc.pit,
             jnp.broadcast_to(c[:, None], (3, e)),
             jnp.broadcast_to(a[:, None], (3, e)),

@@ -24,74 +24,15 @@ width times the nominal patch length), sampled once per control step by the call
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mudpit.tables import DRUM, REAR_WHEEL
 from mudpit.terrain.pit import InclinedPlane, PitShape
+from mudpit.vehicle.geometry import ContactLayout, VehicleGeometry
 from mudpit.vehicle.params import G, VehicleParams
-
-
-@dataclass(frozen=True)
-class ContactLayout:
-    """Static description of the contact slices (NumPy, one row per slice)."""
-
-    body: np.ndarray  # (E,) 0 front body, 1 rear body
-    wheel: np.ndarray  # (E,) 0 drum, 1 rear left, 2 rear right
-    centre_joint: np.ndarray  # (E, 3) slice centre in the joint frame (m)
-    radius: np.ndarray  # (E,) m
-    slice_width: np.ndarray  # (E,) m
-    wheel_width: np.ndarray  # (E,) m, the whole drum or tyre (Bekker's k_c / b)
-    patch_length: np.ndarray  # (E,) m
-    static_load: np.ndarray  # (E,) N, share of the static axle load (for damping)
-
-
-@functools.cache
-def contact_layout(params: VehicleParams) -> ContactLayout:
-    nd, nt = params.drum_slices, params.tyre_slices
-    drum_y = (np.arange(nd) + 0.5) / nd * DRUM.width_m - 0.5 * DRUM.width_m
-    tyre_y = (np.arange(nt) + 0.5) / nt * REAR_WHEEL.width_m - 0.5 * REAR_WHEEL.width_m
-    dc = params.drum_centre
-    rc = params.rear_wheel_centres
-    lateral = lambda y: np.array([0.0, y, 0.0])  # noqa: E731
-    centres = [dc + lateral(y) for y in drum_y]
-    centres += [rc[0] + lateral(y) for y in tyre_y] + [rc[1] + lateral(y) for y in tyre_y]
-    front_load, rear_load = static_axle_loads(params)
-    return ContactLayout(
-        body=np.array([0] * nd + [1] * (2 * nt)),
-        wheel=np.array([0] * nd + [1] * nt + [2] * nt),
-        centre_joint=np.array(centres),
-        radius=np.array([DRUM.radius_m] * nd + [REAR_WHEEL.radius_m] * (2 * nt)),
-        slice_width=np.array([DRUM.width_m / nd] * nd + [REAR_WHEEL.width_m / nt] * (2 * nt)),
-        wheel_width=np.array([DRUM.width_m] * nd + [REAR_WHEEL.width_m] * (2 * nt)),
-        patch_length=np.array([params.drum_patch_length_m] * nd + [params.tyre_patch_length_m] * (2 * nt)),
-        static_load=np.array([front_load / nd] * nd + [0.5 * rear_load / nt] * (2 * nt)),
-    )
-
-
-def static_axle_loads(params: VehicleParams) -> tuple[float, float]:
-    """Moment balance of both bodies about the rear axle on flat ground: (drum load, rear-axle load), N."""
-    mf, cf, _ = params.front_body
-    mr, cr, _ = params.rear_body
-    x_rear = params.rear_wheel_centres[0, 0]
-    wheelbase = params.drum_centre[0] - x_rear
-    front = G * (mf * (cf[0] - x_rear) + mr * (cr[0] - x_rear)) / wheelbase
-    return float(front), float(G * (mf + mr) - front)
-
-
-def drive_tractive_limits(params: VehicleParams) -> tuple[float, float]:
-    """Torque-limited tractive effort at the ground (N) of the drum drive and of the rear axle (both
-    wheels): tractive_fraction x weight, split by ``drive.drum_torque_share`` (None: in proportion to the
-    static axle loads)."""
-    front, rear = static_axle_loads(params)
-    dp = params.drive
-    total = dp.tractive_fraction * (front + rear)
-    share = front / (front + rear) if dp.drum_torque_share is None else dp.drum_torque_share
-    return share * total, (1.0 - share) * total
 
 
 def static_power(z, exponent: float):
@@ -269,6 +210,7 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
 
 def contact_forces(
     params: VehicleParams,
+    geometry: VehicleGeometry,
     surface: PitShape | InclinedPlane,
     centre: jax.Array,
     axle: jax.Array,
@@ -285,9 +227,10 @@ def contact_forces(
 
     centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
     and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
-    positive); mu: mu_eff per slice; dig: rut depth under each slice (m).
+    positive); mu: mu_eff per slice; dig: rut depth under each slice (m). ``geometry`` is
+    ``vehicle_geometry(params)``.
     """
-    layout = contact_layout(params)
+    layout = geometry.layout
     radius = jnp.asarray(layout.radius, centre.dtype)
     p, overlap, grad = deepest_disc_point(surface, centre, axle, radius)
     n = jnp.stack([-grad[0], -grad[1], jnp.ones_like(overlap)])

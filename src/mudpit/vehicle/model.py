@@ -23,8 +23,13 @@ import numpy as np
 from mudpit.terrain.adhesion import AdhesionField, patch_mean
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
-from mudpit.vehicle.contact import contact_forces, contact_layout, cross3, drive_tractive_limits
+from mudpit.vehicle.contact import contact_forces, cross3
+from mudpit.vehicle.geometry import VehicleGeometry, vehicle_geometry
 from mudpit.vehicle.multibody import (
+    BodyLoads,
+    ImplicitDamping,
+    JointFrames,
+    SpinLoads,
     contact_damping_matrix,
     contact_spin_coupling,
     generalised_accelerations,
@@ -105,35 +110,13 @@ class Sensors:
     nonfinite: jax.Array  # bool
 
 
-@functools.cache
-def _joint_frame_offsets(params: VehicleParams):
-    """Static vectors in body coordinates (NumPy): CGs, the joint and the slice centres."""
-    _, cg_f, _ = params.front_body
-    _, cg_r, _ = params.rear_body
-    layout = contact_layout(params)
-    joint = params.joint
-    front_rows = layout.body == 0
-    slices = np.where(front_rows[:, None], layout.centre_joint - cg_f, layout.centre_joint - cg_r)
-    return {
-        "joint_in_front": joint - cg_f,
-        "joint_in_rear": joint - cg_r,
-        "slices": slices,
-        "front_rows": front_rows,
-        "drum_centre_in_front": params.drum_centre - cg_f,
-        "cg_f": cg_f,
-        "cg_r": cg_r,
-    }
-
-
-def _kinematics(params: VehicleParams, s: VehicleState):
-    off = _joint_frame_offsets(params)
+def _joint_frames(geometry: VehicleGeometry, s: VehicleState) -> tuple[JointFrames, jax.Array]:
+    """Both orientations, the joint arms and the rear CG position (world)."""
     r_f = quat_to_matrix(s.quat)
     r_r = rear_orientation(r_f, s.delta, s.psi)
-    r1 = r_f @ off["joint_in_front"]
-    joint = s.pos + r1
-    r2 = -(r_r @ off["joint_in_rear"])
-    pos_r = joint + r2
-    return r_f, r_r, r1, r2, pos_r
+    r1 = r_f @ geometry.joint_in_front
+    r2 = -(r_r @ geometry.joint_in_rear)
+    return JointFrames(r_front=r_f, r_rear=r_r, r1=r1, r2=r2), s.pos + r1 + r2
 
 
 def _rotate(r, local):
@@ -141,19 +124,22 @@ def _rotate(r, local):
     return r[:, 0, None] * local[0] + r[:, 1, None] * local[1] + r[:, 2, None] * local[2]
 
 
-def _slices_world(params: VehicleParams, s: VehicleState, r_f, r_r, pos_r, omega_r, vel_r):
+def _slices_world(geometry: VehicleGeometry, s: VehicleState, frames: JointFrames, pos_r, omega_r, vel_r):
     """Centres, axles, carrying-body velocities and angular velocities of every slice, (3, E) each.
 
     Slices are ordered drum first (front body), then the rear wheels (rear body)."""
-    off = _joint_frame_offsets(params)
-    front = off["front_rows"]
-    local = off["slices"].T
-    arm_f = _rotate(r_f, local[:, front])
-    arm_r = _rotate(r_r, local[:, ~front])
+    front = geometry.front_rows
+    local = geometry.slice_in_body.T
+    arm_f = _rotate(frames.r_front, local[:, front])
+    arm_r = _rotate(frames.r_rear, local[:, ~front])
     centre = jnp.concatenate([s.pos[:, None] + arm_f, pos_r[:, None] + arm_r], axis=1)
     nf, nr = int(front.sum()), int((~front).sum())
     axle = jnp.concatenate(
-        [jnp.broadcast_to(r_f[:, 1, None], (3, nf)), jnp.broadcast_to(r_r[:, 1, None], (3, nr))], 1
+        [
+            jnp.broadcast_to(frames.r_front[:, 1, None], (3, nf)),
+            jnp.broadcast_to(frames.r_rear[:, 1, None], (3, nr)),
+        ],
+        1,
     )
     omega = jnp.concatenate(
         [jnp.broadcast_to(s.omega[:, None], (3, nf)), jnp.broadcast_to(omega_r[:, None], (3, nr))], 1
@@ -166,25 +152,24 @@ def _slices_world(params: VehicleParams, s: VehicleState, r_f, r_r, pos_r, omega
 
 def sample_adhesion(params: VehicleParams, s: VehicleState, terrain: Terrain):
     """mu_eff of each contact slice: area-weighted mean over its patch, at the slice's ground point."""
-    r_f, r_r, _, _, pos_r = _kinematics(params, s)
+    geometry = vehicle_geometry(params)
+    frames, pos_r = _joint_frames(geometry, s)
     zero = jnp.zeros(3)
-    centre, _, _, _ = _slices_world(params, s, r_f, r_r, pos_r, zero, zero)
-    layout = contact_layout(params)
+    centre, _, _, _ = _slices_world(geometry, s, frames, pos_r, zero, zero)
+    layout = geometry.layout
     half = 0.5 * np.sqrt(layout.slice_width * layout.patch_length)  # equal-area square
     half_xy = jnp.asarray(np.stack([half, half], -1), s.pos.dtype)
     return patch_mean(terrain.field, centre[:2].T, half_xy)
 
 
-def _wheel_speed_refs(params: VehicleParams, speed, delta):
+def _wheel_speed_refs(params: VehicleParams, geometry: VehicleGeometry, speed, delta):
     """Speed references (rad/s) of drum, rear left, rear right for a commanded drum-centre speed.
 
     Articulated-vehicle kinematics: drum centre radius R_f = (L_r + L_f cos d)/sin d, rear axle centre
     R_r = (L_f + L_r cos d)/sin d; the rear wheels at R_r -+ track/2.
     """
-    lf, lr = params.drum_centre[0], -params.rear_wheel_centres[0, 0]
-    half = params.rear_wheel_centres[0, 1]
-    rd = float(contact_layout(params).radius[0])
-    rw = float(contact_layout(params).radius[-1])
+    lf, lr, half = geometry.drum_to_joint_m, geometry.joint_to_rear_axle_m, geometry.half_track_m
+    rd, rw = float(geometry.wheel_radius[0]), float(geometry.wheel_radius[1])
     if params.drive.kinematic_speed_split:
         cd = jnp.cos(delta)
         rear_ratio = (lf + lr * cd) / (lr + lf * cd)  # v_rear_axle / v_drum
@@ -198,41 +183,8 @@ def _wheel_speed_refs(params: VehicleParams, speed, delta):
     return jnp.stack([speed / rd, left / rw, right / rw])
 
 
-def drive_limits(params: VehicleParams):
-    """Torque limits (N m) and speed-loop gains (N m s/rad) of drum, rear left, rear right drives."""
-    dp = params.drive
-    drum, rear = drive_tractive_limits(params)
-    layout = contact_layout(params)
-    radius = np.array([layout.radius[0], layout.radius[-1], layout.radius[-1]])
-    t_max = np.array([drum, 0.5 * rear, 0.5 * rear]) * radius
-    gain = t_max * radius / dp.speed_error_at_limit_mps
-    return jnp.asarray(t_max, jnp.float32), jnp.asarray(gain, jnp.float32)
-
-
-def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleState):
-    dt = params.physics_dt_s
-    layout = contact_layout(params)
-    m_f, _, i_f = params.front_body
-    m_r, _, i_r = params.rear_body
-    r_f, r_r, r1, r2, pos_r = _kinematics(params, s)
-    u = jnp.concatenate([s.vel, s.omega, s.delta_rate[None], s.psi_rate[None]])
-    b_r = rear_twist_map(r_f, r_r, r1, r2)
-    twist_r = b_r @ u
-    vel_r, omega_r = twist_r[:3], twist_r[3:]
-
-    centre, axle, vel_slices, omega_slices = _slices_world(params, s, r_f, r_r, pos_r, omega_r, vel_r)
-    wheel = layout.wheel
-    spin_slices = s.spin[jnp.asarray(wheel)]
-    c = contact_forces(params, surface, centre, axle, vel_slices, omega_slices, spin_slices, mu, s.dig)
-
-    # Wrenches on the bodies about their CGs.
-    nf = params.drum_slices
-    f_front, f_rear = c.force[:, :nf], c.force[:, nf:]
-    gravity = jnp.array([0.0, 0.0, -G])
-    wrench_f = (m_f * gravity + f_front.sum(1), cross3(c.point[:, :nf] - s.pos[:, None], f_front).sum(1))
-    wrench_r = (m_r * gravity + f_rear.sum(1), cross3(c.point[:, nf:] - pos_r[:, None], f_rear).sum(1))
-
-    # Joint torques: hydraulic steering, articulation stops, oscillation stops.
+def _joint_torques(params: VehicleParams, s: VehicleState):
+    """Generalised forces on (delta, psi): hydraulic steering, stops and pin friction."""
     sp, op = params.steering, params.oscillation
     tau_hyd = hydraulics.articulation_torque(sp, s.delta, s.p_a, s.p_b)
     over = jnp.abs(s.delta) - sp.articulation_limit_rad
@@ -252,44 +204,73 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
         )
         - op.damping_nms_per_rad * s.psi_rate
     )
+    return jnp.stack([q_delta, q_psi])
 
+
+def _substep(
+    params: VehicleParams, geometry: VehicleGeometry, surface, mu, command: Command, s: VehicleState
+):
+    dt = params.physics_dt_s
+    layout = geometry.layout
+    frames, pos_r = _joint_frames(geometry, s)
+    u = jnp.concatenate([s.vel, s.omega, s.delta_rate[None], s.psi_rate[None]])
+    twist_r = rear_twist_map(frames.r_front, frames.r_rear, frames.r1, frames.r2) @ u
+    vel_r, omega_r = twist_r[:3], twist_r[3:]
+
+    centre, axle, vel_slices, omega_slices = _slices_world(geometry, s, frames, pos_r, omega_r, vel_r)
+    spin_slices = s.spin[jnp.asarray(layout.wheel)]
+    c = contact_forces(
+        params, geometry, surface, centre, axle, vel_slices, omega_slices, spin_slices, mu, s.dig
+    )
+
+    # Loads on the bodies about their CGs.
+    nf = geometry.drum_slices
+    f_front, f_rear = c.force[:, :nf], c.force[:, nf:]
     arms_f = c.point[:, :nf] - s.pos[:, None]
     arms_r = c.point[:, nf:] - pos_r[:, None]
+    gravity = jnp.array([0.0, 0.0, -G])
+    loads = BodyLoads(
+        force_front=geometry.front.mass_kg * gravity + f_front.sum(1),
+        torque_front=cross3(arms_f, f_front).sum(1),
+        force_rear=geometry.rear.mass_kg * gravity + f_rear.sum(1),
+        torque_rear=cross3(arms_r, f_rear).sum(1),
+        joint=_joint_torques(params, s),
+    )
+
     # Drive speed loops (the pump's slew-limited reference, kinematic split), torque-limited.
     dp = params.drive
     slew = dp.reference_slew_mps2 * dt
     drive_ref = s.drive_ref + jnp.clip(command.speed_mps - s.drive_ref, -slew, slew)
-    ref = _wheel_speed_refs(params, drive_ref, s.delta)
-    t_max, gain = drive_limits(params)
+    ref = _wheel_speed_refs(params, geometry, drive_ref, s.delta)
+    t_max = jnp.asarray(geometry.drive_torque_limit_nm, jnp.float32)
+    gain = jnp.asarray(geometry.drive_gain_nms, jnp.float32)
     t_drive_raw = gain * (ref - s.spin)
     t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
     loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
 
-    # Bodies and wheel spins in one linearly-implicit step.
+    # Bodies and wheel spins in one linearly-implicit step; the body sees the resistance's speed
+    # derivative along t on top of the slip law's, the spins only the slip law's.
     wheel_of = jnp.asarray(np.eye(3)[layout.wheel], c.point.dtype)  # (E, 3) one-hot
     radius = jnp.asarray(layout.radius, c.point.dtype)
     body_damping = c.damping.at[0].add(c.resistance_damping)
+    t_axis, c_t = c.frame[0], c.damping[0]
+    damping = ImplicitDamping(
+        front=contact_damping_matrix(arms_f, c.frame[..., :nf], body_damping[:, :nf]),
+        rear=contact_damping_matrix(arms_r, c.frame[..., nf:], body_damping[:, nf:]),
+        spin_coupling_front=contact_spin_coupling(
+            arms_f, t_axis[:, :nf], c_t[:nf], radius[:nf], wheel_of[:nf]
+        ),
+        spin_coupling_rear=contact_spin_coupling(
+            arms_r, t_axis[:, nf:], c_t[nf:], radius[nf:], wheel_of[nf:]
+        ),
+    )
+    spins = SpinLoads(
+        inertia=jnp.asarray(geometry.spin_inertia, jnp.float32),
+        torque=t_drive + per_wheel_sum(params, c.spin_torque),
+        damping=loop_gain + per_wheel_sum(params, c.spin_stiffness),
+    )
     u_new, spin_delta, _ = generalised_accelerations(
-        m_f,
-        jnp.asarray(i_f),
-        m_r,
-        jnp.asarray(i_r),
-        r_f,
-        r_r,
-        r1,
-        r2,
-        u,
-        wrench_f,
-        wrench_r,
-        jnp.stack([q_delta, q_psi]),
-        contact_damping_matrix(arms_f, c.frame[..., :nf], body_damping[:, :nf]),
-        contact_damping_matrix(arms_r, c.frame[..., nf:], body_damping[:, nf:]),
-        contact_spin_coupling(arms_f, c.frame[0][:, :nf], c.damping[0, :nf], radius[:nf], wheel_of[:nf]),
-        contact_spin_coupling(arms_r, c.frame[0][:, nf:], c.damping[0, nf:], radius[nf:], wheel_of[nf:]),
-        jnp.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia]),
-        t_drive + per_wheel_sum(params, c.spin_torque),
-        loop_gain + per_wheel_sum(params, c.spin_stiffness),
-        dt,
+        geometry.front, geometry.rear, frames, u, loads, damping, spins, dt
     )
     spin = s.spin + spin_delta
 
@@ -299,14 +280,14 @@ def _substep(params: VehicleParams, surface, mu, command: Command, s: VehicleSta
     dig = c.dig_target + (s.dig - c.dig_target) * jnp.exp(-dt * rate)
 
     spool, p_a, p_b = hydraulics.hydraulics_step(
-        sp,
+        params.steering,
         dt,
         s.delta,
         s.delta_rate,
         s.spool,
         s.p_a,
         s.p_b,
-        hydraulics.articulation_reference(sp, command.steering_wheel_deg),
+        hydraulics.articulation_reference(params.steering, command.steering_wheel_deg),
     )
 
     new = VehicleState(
@@ -346,11 +327,13 @@ def _per_wheel_mean(params: VehicleParams, values, weights):
     return per_wheel_sum(params, values * weights) / jnp.maximum(per_wheel_sum(params, weights), 1e-9)
 
 
-def sensors(params: VehicleParams, s: VehicleState, c, mu, terrain: Terrain) -> Sensors:
-    layout = contact_layout(params)
-    off = _joint_frame_offsets(params)
-    r_f, r_r, _, _, _ = _kinematics(params, s)
-    drum = s.pos + r_f @ off["drum_centre_in_front"]
+def sensors(
+    params: VehicleParams, geometry: VehicleGeometry, s: VehicleState, c, mu, terrain: Terrain
+) -> Sensors:
+    layout = geometry.layout
+    frames, _ = _joint_frames(geometry, s)
+    r_f, r_r = frames.r_front, frames.r_rear
+    drum = s.pos + r_f @ geometry.drum_centre_in_front
     v_drum = s.vel + jnp.cross(s.omega, drum - s.pos)
     fn = c.normal_force
     loaded = jnp.maximum(fn, 1e-6)
@@ -412,13 +395,14 @@ def step(state: VehicleState, command: Command, terrain: Terrain, params: Vehicl
         speed_mps=jnp.where(bad_command, 0.0, command.speed_mps),
     )
     start = _replace(state, nonfinite=state.nonfinite | bad_command)
+    geometry = vehicle_geometry(params)
     mu = sample_adhesion(params, start, terrain)
 
     def body(s, _):
-        return _substep(params, terrain.surface, mu, safe, s)[0], None
+        return _substep(params, geometry, terrain.surface, mu, safe, s)[0], None
 
     state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
-    state, c = _substep(params, terrain.surface, mu, safe, state)
+    state, c = _substep(params, geometry, terrain.surface, mu, safe, state)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole.
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
@@ -426,18 +410,17 @@ def step(state: VehicleState, command: Command, terrain: Terrain, params: Vehicl
     state = jax.tree.map(lambda new, old: jnp.where(finite, new, old), state, start)
     state = _replace(state, nonfinite=start.nonfinite | ~finite)
     c = jax.tree.map(lambda x: jnp.where(finite, x, jnp.zeros_like(x)), c)
-    return state, sensors(params, state, c, mu, terrain)
+    return state, sensors(params, geometry, state, c, mu, terrain)
 
 
 def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> VehicleState:
     """The machine placed (not yet settled) with its drum centre over ``drum_xy``, heading ``heading_rad``
     (front-frame x axis, from +x), pitched to the chord between the drum and rear-axle ground heights,
     each wheel sunk to its nominal static sinkage."""
-    layout = contact_layout(params)
-    off = _joint_frame_offsets(params)
+    geometry = vehicle_geometry(params)
     drum_xy = jnp.asarray(drum_xy, jnp.float32)
     fwd = jnp.array([jnp.cos(heading_rad), jnp.sin(heading_rad)])
-    wheelbase = float(params.drum_centre[0] - params.rear_wheel_centres[0, 0])
+    wheelbase = geometry.drum_to_joint_m + geometry.joint_to_rear_axle_m
     rear_xy = drum_xy - wheelbase * fwd
     z_drum, _ = surface.height_and_gradient(drum_xy)
     z_rear, _ = surface.height_and_gradient(rear_xy)
@@ -445,8 +428,8 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
     quat = quat_from_yaw_pitch_roll(jnp.asarray(heading_rad, jnp.float32), pitch, 0.0)
     r_f = quat_to_matrix(quat)
     sink = 0.05 if params.mud else 0.005  # a first guess under the static sinkage; settle() finds it
-    drum_world = jnp.concatenate([drum_xy, (z_drum + float(layout.radius[0]) - sink)[None]])
-    pos = drum_world - r_f @ jnp.asarray(off["drum_centre_in_front"], jnp.float32)
+    drum_world = jnp.concatenate([drum_xy, (z_drum + float(geometry.wheel_radius[0]) - sink)[None]])
+    pos = drum_world - r_f @ jnp.asarray(geometry.drum_centre_in_front, jnp.float32)
     zero = jnp.float32(0.0)
     return VehicleState(
         pos=pos,
@@ -459,7 +442,7 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
         psi_rate=zero,
         spin=jnp.zeros(3),
         drive_ref=zero,
-        dig=jnp.zeros(layout.wheel.size),
+        dig=jnp.zeros(geometry.layout.wheel.size),
         spool=zero,
         # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.
         p_a=jnp.float32(0.5 * params.steering.supply_pressure_pa),

@@ -15,7 +15,57 @@ M(q) du = f(q, u). Joint constraints hold exactly by construction (no drift to c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import jax
 import jax.numpy as jnp
+
+from mudpit.vehicle.geometry import Body
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class JointFrames:
+    """Both bodies' orientations and the arms through the articulation joint, world frame."""
+
+    r_front: jax.Array  # (3, 3) front body to world
+    r_rear: jax.Array  # (3, 3) rear body to world
+    r1: jax.Array  # (3,) joint - front CG
+    r2: jax.Array  # (3,) rear CG - joint
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class BodyLoads:
+    """Applied loads: forces at and torques about each CG (world frame), generalised joint forces."""
+
+    force_front: jax.Array  # (3,)
+    torque_front: jax.Array  # (3,)
+    force_rear: jax.Array  # (3,)
+    torque_rear: jax.Array  # (3,)
+    joint: jax.Array  # (2,) on (delta, psi)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ImplicitDamping:
+    """-d(load)/d(speed) of the velocity-dependent loads, treated implicitly: each body's 6 x 6 contact
+    damping and its 6 x 3 coupling to the wheel spins through the longitudinal slip."""
+
+    front: jax.Array  # (6, 6)
+    rear: jax.Array  # (6, 6)
+    spin_coupling_front: jax.Array  # (6, 3)
+    spin_coupling_rear: jax.Array  # (6, 3)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class SpinLoads:
+    """The wheel spins' inertias, applied torques and own (contact and speed-loop) dampings, (3,) each."""
+
+    inertia: jax.Array
+    torque: jax.Array
+    damping: jax.Array
 
 
 def skew(v):
@@ -123,58 +173,48 @@ def contact_damping_matrix(arms, frame, damping):
 
 
 def generalised_accelerations(
-    mass_f,
-    inertia_f_body,
-    mass_r,
-    inertia_r_body,
-    r_front,
-    r_rear,
-    r1,
-    r2,
+    front: Body,
+    rear: Body,
+    frames: JointFrames,
     u,
-    wrench_f,
-    wrench_r,
-    q_joint,
-    damping_f,
-    damping_r,
-    coupling_f,
-    coupling_r,
-    spin_inertia,
-    spin_torque,
-    spin_damping,
+    loads: BodyLoads,
+    damping: ImplicitDamping,
+    spins: SpinLoads,
     dt,
 ):
     """One linearly-implicit Euler step of the 8 body speeds and the 3 wheel spins together.
 
-    Solves [[M + dt D, dt K], [dt K^T, I_s + dt C_s]] (du, dspin) = dt (f, T) where ``wrench_b`` are
-    (force at CG, torque about CG) in the world frame, ``q_joint`` the generalised forces on
-    (delta, psi), ``damping_b`` the 6 x 6 contact dampings of each body, ``coupling_b`` (6 x 3) their
-    coupling to the wheel spins through the longitudinal slip, ``spin_damping`` the spins' own (contact
-    and speed-loop) dampings. Treating every velocity-dependent force implicitly, in one system, is what
-    MuJoCo's implicit integrators do: the stiff slip law then neither chatters nor aliases at 10 ms.
-    Returns (new u, new spins, rear angular velocity)."""
+    Solves [[M + dt D, dt K], [dt K^T, I_s + dt C_s]] (du, dspin) = dt (f, T), with D the bodies' contact
+    dampings, K their coupling to the spins and C_s the spins' own dampings (``damping``, ``spins``).
+    Treating every velocity-dependent force implicitly, in one system, is what MuJoCo's implicit
+    integrators do: the stiff slip law then neither chatters nor aliases at 10 ms.
+    Returns (new u, spin change, rear angular velocity)."""
+    r_front, r_rear, r1, r2 = frames.r_front, frames.r_rear, frames.r1, frames.r2
     omega_f = u[3:6]
     b_r = rear_twist_map(r_front, r_rear, r1, r2)
     omega_r = b_r[3:] @ u
     c_v, c_w = rear_bias(r_front, r_rear, r1, r2, omega_f, omega_r, u[6], u[7])
-    i_f = r_front @ inertia_f_body @ r_front.T
-    i_r = r_rear @ inertia_r_body @ r_rear.T
+    i_f = r_front @ front.inertia @ r_front.T
+    i_r = r_rear @ rear.inertia @ r_rear.T
 
     v_map, w_map = b_r[:3], b_r[3:]
-    front_block = jnp.block([[mass_f * jnp.eye(3), jnp.zeros((3, 3))], [jnp.zeros((3, 3)), i_f]])
-    front_block = front_block + dt * damping_f
-    m_mat = mass_r * v_map.T @ v_map + w_map.T @ i_r @ w_map + dt * (b_r.T @ damping_r @ b_r)
+    front_block = jnp.block([[front.mass_kg * jnp.eye(3), jnp.zeros((3, 3))], [jnp.zeros((3, 3)), i_f]])
+    front_block = front_block + dt * damping.front
+    m_mat = rear.mass_kg * v_map.T @ v_map + w_map.T @ i_r @ w_map + dt * (b_r.T @ damping.rear @ b_r)
     m_mat = m_mat + jnp.pad(front_block, ((0, 2), (0, 2)))
 
-    f_front = jnp.concatenate([wrench_f[0], wrench_f[1] - jnp.cross(omega_f, i_f @ omega_f)])
+    f_front = jnp.concatenate([loads.force_front, loads.torque_front - jnp.cross(omega_f, i_f @ omega_f)])
     f_rear = jnp.concatenate(
-        [wrench_r[0] - mass_r * c_v, wrench_r[1] - jnp.cross(omega_r, i_r @ omega_r) - i_r @ c_w]
+        [
+            loads.force_rear - rear.mass_kg * c_v,
+            loads.torque_rear - jnp.cross(omega_r, i_r @ omega_r) - i_r @ c_w,
+        ]
     )
-    rhs = b_r.T @ f_rear + jnp.concatenate([f_front, q_joint])
-    k = b_r.T @ coupling_r + jnp.pad(coupling_f, ((0, 2), (0, 0)))  # (8, 3)
+    rhs = b_r.T @ f_rear + jnp.concatenate([f_front, loads.joint])
+    k = b_r.T @ damping.spin_coupling_rear + jnp.pad(damping.spin_coupling_front, ((0, 2), (0, 0)))  # (8, 3)
     n = u.shape[0]
-    a = jnp.block([[m_mat, dt * k], [dt * k.T, jnp.diag(spin_inertia + dt * spin_damping)]])
-    delta = spd_solve(a, dt * jnp.concatenate([rhs, spin_torque]))
+    a = jnp.block([[m_mat, dt * k], [dt * k.T, jnp.diag(spins.inertia + dt * spins.damping)]])
+    delta = spd_solve(a, dt * jnp.concatenate([rhs, spins.torque]))
     return u + delta[:n], delta[n:], omega_r
 
 
