@@ -135,7 +135,7 @@ def test_missing_truncated_and_other_version_files_are_refused(recorded, tmp_pat
 def test_trajectories_of_different_pits_are_refused(recorded, tmp_path):
     arrays, meta = read_trajectory(recorded)
     other = write_trajectory(tmp_path / "other.npz", arrays, {**meta, "scenario": "train-mu0.35-b1.0-d0.08"})
-    with pytest.raises(ValueError, match="different pits"):
+    with pytest.raises(ValueError, match="differ in scenario"):
         viewer.write_html([recorded, other], tmp_path / "page.html")
     # a pit that is no longer the one this mudpit builds for that id
     moved = write_trajectory(tmp_path / "moved.npz", arrays, {**meta, "noise_seed": meta["noise_seed"] + 1})

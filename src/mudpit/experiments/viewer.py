@@ -37,6 +37,7 @@ from pathlib import Path
 import contourpy
 import jax.numpy as jnp
 import numpy as np
+from matplotlib import colormaps
 
 from mudpit.experiments.io import atomic_write_bytes, atomic_write_text
 from mudpit.experiments.rollout import read_trajectory
@@ -51,9 +52,11 @@ CAMERAS = ("iso", "top", "side", "follow")
 # tab10: distinct on the viridis-coloured pit and for the common colour-vision deficiencies
 RUN_COLOURS = ("#1f77b4", "#ff7f0e", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
 VIRIDIS_STOPS = 9  # colour-map stops sent to the page; it interpolates between them per vertex
-TERRAIN_CELLS = 120  # per side of the drawn surface: 0.1-0.2 m cells, finer than the drum's 1.6 m
+TERRAIN_CELLS = 120  # per side of the drawn surface: 0.1-0.25 m cells, far finer than the 1.6 m drum
 GROUND_MARGIN_M = 4.0  # level ground drawn around the rim: the whole machine stays on it
 CONTOUR_RINGS = 5  # height contours at every fifth of the depth
+# what a replay reads from a trajectory's metadata besides the pit (checked in terrain_data)
+REPLAY_META = ("scenario", "dt_s", "policy", "outcome")
 DECIMALS = 3  # mm and mrad: below anything the eye sees, keeps the page small
 
 
@@ -72,10 +75,14 @@ def load_replays(paths) -> list[Replay]:
     if not paths:
         raise ValueError("give at least one trajectory file")
     replays = [Replay(p, *read_trajectory(p)) for p in paths]
-    pits = {r.meta.get("scenario") for r in replays}
-    if len(pits) != 1:
-        listed = ", ".join(f"{r.path.name}: {r.meta.get('scenario')}" for r in replays)
-        raise ValueError(f"the trajectories are on different pits ({listed}); view each pit on its own")
+    for r in replays:
+        missing = [k for k in REPLAY_META if k not in r.meta]
+        if missing:
+            raise ValueError(f"{r.path}: its metadata lacks {missing}")
+    for key in ("scenario", "dt_s"):
+        if len({r.meta[key] for r in replays}) != 1:
+            listed = ", ".join(f"{r.path.name}: {r.meta[key]}" for r in replays)
+            raise ValueError(f"the trajectories differ in {key} ({listed}); view each pit on its own")
     return replays
 
 
@@ -101,7 +108,7 @@ def terrain_data(scenario_id: str, meta: dict) -> dict:
     }
     for key, value in here.items():
         if key not in meta:
-            raise ValueError(f"the trajectory's metadata lacks {key!r}, which names its pit")
+            raise ValueError(f"the trajectory's metadata lacks {key!r}, which its pit needs")
         if not np.isclose(meta[key], value, rtol=1e-6):
             raise ValueError(
                 f"scenario {scenario_id} has {key} = {value} here but the trajectory was recorded "
@@ -121,8 +128,6 @@ def terrain_data(scenario_id: str, meta: dict) -> dict:
         for level in levels
         for line in contours.lines(level)
     ]
-    from matplotlib import colormaps
-
     stops = colormaps["viridis"](np.linspace(0.0, 1.0, VIRIDIS_STOPS))[:, :3]
     return {
         "id": scenario.id,
@@ -178,14 +183,14 @@ def vehicle_drawing(vehicle: VehicleParams = VehicleParams()) -> dict:
 
 
 def _label(replay: Replay, duplicate: bool) -> str:
-    name = str(replay.meta.get("policy", replay.path.stem))
+    name = str(replay.meta["policy"])
     return f"{name} ({replay.path.stem})" if duplicate else name
 
 
 def run_data(replay: Replay, label: str, colour: str) -> dict:
     """Per-step poses and signals of one trajectory (flat lists, rounded)."""
     a = replay.arrays
-    dt = float(replay.meta.get("dt_s", a["time_s"][0]))
+    dt = float(replay.meta["dt_s"])
     drum_axes = a["front_axes"]
     # path traced at the ground under the drum centre (centre minus one radius along the body's z)
     trace = np.vstack([a["start_pos"][None], a["drum_pos"]]) - DRUM.radius_m * np.vstack(
@@ -195,7 +200,7 @@ def run_data(replay: Replay, label: str, colour: str) -> dict:
     return {
         "label": label,
         "colour": colour,
-        "outcome": str(replay.meta.get("outcome", "")),
+        "outcome": str(replay.meta["outcome"]),
         "steps": int(a["time_s"].shape[0]),
         "time_s": _rounded(a["time_s"]),
         "drum": _rounded(a["drum_pos"].ravel()),
@@ -217,14 +222,14 @@ def run_data(replay: Replay, label: str, colour: str) -> dict:
 def scene_data(replays: list[Replay]) -> dict:
     """Everything the page draws, as JSON-ready values."""
     scenario_id = replays[0].meta["scenario"]
-    names = [str(r.meta.get("policy", r.path.stem)) for r in replays]
+    names = [str(r.meta["policy"]) for r in replays]
     runs = [
         run_data(r, _label(r, names.count(n) > 1), RUN_COLOURS[i % len(RUN_COLOURS)])
         for i, (r, n) in enumerate(zip(replays, names, strict=True))
     ]
     return {
         "title": f"{scenario_id}: " + ", ".join(f"{r['label']} ({r['outcome']})" for r in runs),
-        "dt_s": float(replays[0].meta.get("dt_s", replays[0].arrays["time_s"][0])),
+        "dt_s": float(replays[0].meta["dt_s"]),
         "terrain": terrain_data(scenario_id, replays[0].meta),
         "vehicle": vehicle_drawing(),
         "runs": runs,
