@@ -312,10 +312,11 @@ def test_progress_cannot_be_farmed_by_rocking(params, jreset, jstep):
     so the progress of a rocking episode is no more than that of driving straight to where it ended."""
     _, state = jreset(params, SCENARIOS.index(MEDIUM), 0)
     r0 = float(np.hypot(*np.asarray(state.sensors.drum_pos[:2])))
-    rocking = ([[0.0, 1.0]] * 6 + [[0.0, -1.0]] * 6) * 5
+    rocking = ([[0.0, 1.0]] * 10 + [[0.0, -1.0]] * 14) * 3
     _, out = run(jstep, params, state, rocking)
     progress = np.array([float(o[2]["r_progress"]) for o in out])
     r_final = float(out[-1][2]["r_s"])
-    assert np.sum(progress > 0) >= 10 and np.sum(progress < 0) >= 10  # it really went back and forth
+    assert np.sum(progress > 0.05) >= 10 and np.sum(progress < -0.05) >= 10  # it really went back and forth
     assert progress.sum() == pytest.approx(params.config.k_p * (r_final - r0), abs=1e-3)
-    assert progress[progress > 0].sum() > 2 * progress.sum()  # the forward legs alone would pay far more
+    # the forward legs alone paid several units more; the reverse legs took exactly that back
+    assert progress[progress > 0].sum() > progress.sum() + 3.0
