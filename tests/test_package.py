@@ -11,28 +11,28 @@ _CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(Path(__file__).resolve().parents
 
 
 def _run(code: str) -> str:
-    # the suite's persistent compilation cache (tests/conftest.py), so the settling program is compiled once
-    env = {
-        **os.environ,
-        "JAX_COMPILATION_CACHE_DIR": _CACHE,
-        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.5",
-    }
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    # The suite's persistent compilation cache (tests/conftest.py), so the settling program is compiled
+    # once. XLA_FLAGS is dropped: `mudpit` CLI tests set it in this process's environment (one device per
+    # core), and a different device count would miss that cache and compile afresh.
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env.update(JAX_COMPILATION_CACHE_DIR=_CACHE, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout
 
 
 def test_import_mudpit_registers_without_loading_jax():
+    """The registration costs no JAX import; ``gymnasium.make("MudPitEscape-v0")`` after it builds the
+    environment (tests/env/test_env_gym.py makes it that way in this session)."""
     out = _run(
         "import sys, mudpit, gymnasium\n"
+        "spec = gymnasium.spec('MudPitEscape-v0')\n"
         "print('jax' in sys.modules, 'mudpit.env' in sys.modules)\n"
-        f"env = gymnasium.make('MudPitEscape-v0', scenario_ids=['{EASY}'])\n"
-        "obs, info = env.reset(seed=0)\n"
-        "print(obs.shape, info['scenario_id'])\n"
+        "print(spec.entry_point, spec.vector_entry_point)\n"
     )
     lines = out.split("\n")
     assert lines[0] == "False False"  # registration imported neither JAX nor the environment
-    assert lines[1] == f"(9,) {EASY}"
+    assert lines[1] == "mudpit.env.gym:MudPitEscapeEnv mudpit.env.gym:MudPitEscapeVectorEnv"
 
 
 def test_module_prefixed_id_needs_no_import():
