@@ -191,6 +191,9 @@ def _cmd_validate(args) -> int:
     outcome = _to_jsonable(v.outcome_map())
     atomic_write_text(out / "straight_climb_outcome_map.json", json.dumps(outcome, indent=1))
     outcome_map_figure(outcome, out)
+    if args.convergence:
+        convergence = _to_jsonable(v.substep_convergence())
+        atomic_write_text(out / "substep_convergence.json", json.dumps(convergence, indent=1))
     if args.json:
         print(
             json.dumps(
@@ -208,6 +211,13 @@ def _cmd_validate(args) -> int:
             outcome["paper_boundary_comparison"],
         )
         _print_rows("Straight full-speed climb: success rate per set and axis", outcome["success_rate"])
+        if args.convergence:
+            c = convergence
+            print(
+                f"halving the sub-step to {c['physics_dt_s'][1]} s flips the straight climb's outcome in "
+                f"{100 * c['flipped_fraction']:.2f} % of {c['scenarios']} scenarios; climb heights change "
+                f"by {c['climb_height_rms_change_m']} m RMS"
+            )
         print(f"wrote {out}/validation.json, s_manoeuvre.png, straight_climb_outcome_map.json/.png")
     return 0 if all(r.passed for r in results) else 1
 
@@ -258,6 +268,11 @@ def build_parser() -> argparse.ArgumentParser:
     val = sub.add_parser("validate", help="the simulator's validation checks and straight-climb outcome map")
     val.add_argument("--out", default="results/validate", help="output directory (default: results/validate)")
     val.add_argument("--json", action="store_true", help="print the results as JSON")
+    val.add_argument(
+        "--convergence",
+        action="store_true",
+        help="also run every straight climb at half the physics sub-step and report outcome flips (long)",
+    )
     val.set_defaults(func=_cmd_validate)
 
     b = sub.add_parser("bench", help="simulator (and environment) throughput figures")

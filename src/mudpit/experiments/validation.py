@@ -20,7 +20,7 @@ from mudpit.experiments.simulate import constant_commands, rollout, settled, uni
 from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M
 from mudpit.terrain.pit import max_climb_height
 from mudpit.terrain.scenarios import build_bank, get_scenario, scenario_set
-from mudpit.vehicle.contact import drive_tractive_limits, static_axle_loads
+from mudpit.vehicle.geometry import drive_tractive_limits, static_axle_loads
 from mudpit.vehicle.model import Command, bank_terrain, init_state, step
 from mudpit.vehicle.params import G, VehicleParams
 
@@ -370,6 +370,33 @@ PAPER_BOUNDARIES = {
 }
 
 
+def compare_with_paper_boundaries(rows) -> list[dict]:
+    """Deepest pit the straight climb escapes per (b_m, mu_base) of :data:`PAPER_BOUNDARIES`, by the short
+    axis, the long axis and either (the paper's policy was free to leave by either), beside the paper's.
+
+    rows: outcome-map rows with ``b_m``, ``mu_base``, ``depth``, ``short_escaped``, ``long_escaped``."""
+    boundary = []
+    for (b, mu), d_paper in PAPER_BOUNDARIES.items():
+        cell = [r for r in rows if r["b_m"] == b and r["mu_base"] == mu]
+        deepest = {
+            axis: max([r["depth"] for r in cell if r[f"{axis}_escaped"]], default=0.0)
+            for axis in ("short", "long")
+        }
+        deepest["either"] = max(deepest.values())
+        boundary.append(
+            {
+                "b_m": b,
+                "mu_base": mu,
+                "paper_deepest_escape_m": d_paper,
+                "straight_short_axis_deepest_escape_m": deepest["short"],
+                "straight_long_axis_deepest_escape_m": deepest["long"],
+                "straight_deepest_escape_m": deepest["either"],
+                "beats_paper": deepest["either"] > d_paper,
+            }
+        )
+    return boundary
+
+
 def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp", "extrap")) -> dict:
     """Straight full-speed climbs over whole sets, short axis (heading +y) and long axis (heading +x),
     beside the Eq. (3) point-contact prediction (escape iff h_max(phi) >= d with mu_base).
@@ -392,24 +419,7 @@ def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp"
         row["either_escaped"] = row["short_escaped"] or row["long_escaped"]
         for axis, phi in (("short", 0.0), ("long", np.pi / 2)):
             row[f"{axis}_eq3_escapes"] = bool(float(max_climb_height(s.pit, s.mu_base, phi)) >= s.depth)
-    boundary = []
-    for (b, mu), d_paper in PAPER_BOUNDARIES.items():
-        cell = [r for r in rows.values() if r["b_m"] == b and r["mu_base"] == mu]
-        deepest = {
-            axis: max([r["depth"] for r in cell if r[f"{axis}_escaped"]], default=0.0)
-            for axis in ("short", "long", "either")
-        }
-        boundary.append(
-            {
-                "b_m": b,
-                "mu_base": mu,
-                "paper_deepest_escape_m": d_paper,
-                "straight_short_axis_deepest_escape_m": deepest["short"],
-                "straight_long_axis_deepest_escape_m": deepest["long"],
-                "straight_deepest_escape_m": deepest["either"],
-                "beats_paper": deepest["either"] > d_paper,
-            }
-        )
+    boundary = compare_with_paper_boundaries(list(rows.values()))
     success_rate = [
         {
             "set": name,
@@ -423,3 +433,32 @@ def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp"
         for members in [[r for r in rows.values() if r["set"] == name]]
     ]
     return {"rows": list(rows.values()), "paper_boundary_comparison": boundary, "success_rate": success_rate}
+
+
+def substep_convergence(
+    params: VehicleParams = VehicleParams(),
+    sets=("train", "interp", "extrap"),
+    fine_dt_s: float | None = None,
+) -> dict:
+    """Straight full-speed short-axis climbs over whole sets at the physics sub-step and at half of it:
+    the fraction of scenarios whose outcome (escaped or not) flips, and the RMS change of the highest
+    climb over the scenarios neither run escapes (where the climb height is the outcome)."""
+    fine_dt_s = 0.5 * params.physics_dt_s if fine_dt_s is None else fine_dt_s
+    scenarios = [s for name in sets for s in scenario_set(name)]
+    coarse = straight_climbs(params, scenarios)
+    fine = straight_climbs(params.replace(physics_dt_s=fine_dt_s), scenarios)
+    flipped = [c["id"] for c, f in zip(coarse, fine, strict=True) if c["escaped"] != f["escaped"]]
+    stuck = [(c, f) for c, f in zip(coarse, fine, strict=True) if not (c["escaped"] or f["escaped"])]
+    climb_rms = (
+        float(np.sqrt(np.mean([(c["max_climb_m"] - f["max_climb_m"]) ** 2 for c, f in stuck])))
+        if stuck
+        else 0.0
+    )
+    return {
+        "physics_dt_s": [params.physics_dt_s, fine_dt_s],
+        "scenarios": len(scenarios),
+        "escapes": [sum(c["escaped"] for c in coarse), sum(f["escaped"] for f in fine)],
+        "flipped_fraction": len(flipped) / len(scenarios),
+        "flipped": flipped,
+        "climb_height_rms_change_m": round(climb_rms, 4),
+    }
