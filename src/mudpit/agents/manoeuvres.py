@@ -1,0 +1,158 @@
+"""Scripted manoeuvres: what an operator tries first, as one policy with a parameter pytree per member.
+
+Three ways out of a pit that an operator knows without any learning:
+
+* **Straight climb** at a chosen throttle: steering held straight, a_vel constant. At full throttle
+  this is the first thing an RL agent finds, so its success rate says how much of a scenario set is
+  solved without learning.
+* **Rocking**: forward for ``forward_steps``, reverse for ``reverse_steps``, repeated. Each reversal
+  rolls the machine back down the wall it was stuck on, and the next forward phase meets that wall
+  with the run-up the back wall gave it (an operator's way of building momentum in mud).
+* **Turn toward the long axis, then climb**: pure-pursuit steering toward a point beyond the +x end
+  of the long axis. The pit's wall is gentlest there (2 d / a_m at the rim, Eq. 2), at the price of
+  the turn inside the pit.
+
+The members differ only in their parameters (:class:`ManoeuvreParams`), so a whole family is one
+stacked pytree and ``jax.vmap`` over it runs every member of the family through one compiled rollout
+(:func:`family`). The controller is privileged in the way the recovery heuristic is: the turn reads
+the pit's long-axis end and the machine's pose from the environment state. It drives through the
+same normalised action (Eqs. 8-10) as every agent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ManoeuvreParams:
+    """One member of the family (leaves may carry a leading family axis)."""
+
+    throttle: jax.Array  # forward a_vel in (0, 1] while climbing
+    forward_steps: jax.Array  # int32: length of a forward phase; 0 means never reverse
+    reverse_steps: jax.Array  # int32: length of a reverse phase (at full reverse speed)
+    long_axis: jax.Array  # bool: steer for the +x end of the long axis instead of holding straight
+
+
+def manoeuvre(throttle=1.0, forward_steps=0, reverse_steps=0, long_axis=False) -> ManoeuvreParams:
+    """One member; rocking needs both phase lengths positive."""
+    if not 0.0 < throttle <= 1.0:
+        raise ValueError(f"throttle must lie in (0, 1], got {throttle}")
+    if forward_steps < 0 or reverse_steps < 0 or (forward_steps > 0) != (reverse_steps > 0):
+        raise ValueError(
+            f"rocking needs forward_steps > 0 and reverse_steps > 0 together (0 and 0: no rocking), "
+            f"got {forward_steps} and {reverse_steps}"
+        )
+    return ManoeuvreParams(
+        throttle=jnp.float32(throttle),
+        forward_steps=jnp.int32(forward_steps),
+        reverse_steps=jnp.int32(reverse_steps),
+        long_axis=jnp.bool_(long_axis),
+    )
+
+
+#: The family the calibration and the ceiling use: (name, member). Throttles 0.4-1.0 span a crawl
+#: (2.4 km/h at V_max,f 6 km/h, the paper's 2.5 km/h validation speed) to full speed. Rocking phases:
+#: 4 s forward is time to reach a wall and stall on it, 1.5-2 s of reverse rolls back about a metre.
+FAMILY: tuple[tuple[str, ManoeuvreParams], ...] = (
+    ("straight-1.0", manoeuvre(1.0)),
+    ("straight-0.7", manoeuvre(0.7)),
+    ("straight-0.4", manoeuvre(0.4)),
+    ("rock-1.0-40/15", manoeuvre(1.0, 40, 15)),
+    ("rock-0.7-40/20", manoeuvre(0.7, 40, 20)),
+    ("long-axis-1.0", manoeuvre(1.0, long_axis=True)),
+    ("long-axis-0.6", manoeuvre(0.6, long_axis=True)),
+    ("long-axis-rock-1.0-50/15", manoeuvre(1.0, 50, 15, long_axis=True)),
+)
+FAMILY_NAMES = tuple(name for name, _ in FAMILY)
+
+
+def family(names=None) -> ManoeuvreParams:
+    """The listed members of :data:`FAMILY` (all by default) stacked along a leading axis."""
+    names = FAMILY_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in FAMILY_NAMES]
+    if unknown or not names:
+        raise ValueError(f"unknown manoeuvre(s) {unknown}; valid: {', '.join(FAMILY_NAMES)}")
+    members = [dict(FAMILY)[n] for n in names]
+    return jax.tree.map(lambda *x: jnp.stack(x), *members)
+
+
+def _wrap(angle):
+    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
+
+
+@dataclass(frozen=True)
+class ScriptedManoeuvre:
+    """The policy that plays a :class:`ManoeuvreParams` (its params pytree); memory: the step count."""
+
+    target_margin_m: float = 2.0  # aim this far beyond the rim, so the heading stays radial to the end
+    steer_gain: float = 2.0  # articulation reference per radian of heading error (full lock at ~15 deg)
+
+    def init(self, key: jax.Array) -> jax.Array:
+        return jnp.int32(0)
+
+    def act(self, params: ManoeuvreParams, pstate, obs, key, env_state, env_params):
+        t = pstate
+        cycle = jnp.maximum(params.forward_steps + params.reverse_steps, 1)
+        rocking = params.forward_steps > 0
+        reversing = rocking & (t % cycle >= params.forward_steps)
+
+        i, sens = env_state.scenario, env_state.sensors
+        target = jnp.stack([env_params.bank.a_m[i] + self.target_margin_m, 0.0])
+        to_target = target - sens.drum_pos[:2]
+        error = _wrap(jnp.arctan2(to_target[1], to_target[0]) - sens.yaw)
+        st, cfg = env_params.vehicle.steering, env_params.config
+        delta_full = st.articulation_limit_rad * min(1.0, cfg.sw_max_deg / st.steering_wheel_max_deg)
+        pursuit = jnp.clip(self.steer_gain * error / delta_full, -1.0, 1.0)
+        # Reversing on the opposite lock keeps the heading turning toward the target (three-point turn).
+        a_sw = jnp.where(params.long_axis, jnp.where(reversing, -pursuit, pursuit), 0.0)
+        a_vel = jnp.where(reversing, -1.0, params.throttle)
+        return jnp.stack([a_sw, a_vel]).astype(jnp.float32), t + 1
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Outcomes:
+    """Per (member, scenario): what a ceiling is made of."""
+
+    escaped: jax.Array  # bool
+    escape_time_s: jax.Array  # time of the successful step (inf where not escaped)
+    peak_climb_m: jax.Array  # highest climb height d - h_sink of the episode; the depth where escaped
+    failed: jax.Array  # bool: rollover / non-finite (an overturned machine has not escaped)
+
+
+def episode_outcomes(traj: dict, depth, dt: float) -> Outcomes:
+    """Reduce :func:`mudpit.experiments.rollout.run_episodes`-style arrays (..., T) to outcomes.
+
+    ``depth`` broadcasts against the leading axes. An escape counts as reaching the rim: its climb
+    height is the depth, as the paper prints it in Tables 7-8.
+    """
+    alive = traj["alive"]
+    success = jnp.any(traj["success"] & alive, axis=-1)
+    step = jnp.argmax(traj["success"] & alive, axis=-1) + 1
+    climb = jnp.max(jnp.where(alive, traj["climb_height"], -jnp.inf), axis=-1)
+    return Outcomes(
+        escaped=success,
+        escape_time_s=jnp.where(success, step * dt, jnp.inf),
+        peak_climb_m=jnp.where(success, depth, jnp.minimum(climb, depth)),
+        failed=jnp.any(traj["failure"] & alive, axis=-1),
+    )
+
+
+def best_of(outcomes: Outcomes, axis: int = 0) -> Outcomes:
+    """The ceiling over ``axis`` (the members): escape if any escapes, earliest escape, highest climb."""
+    return Outcomes(
+        escaped=jnp.any(outcomes.escaped, axis=axis),
+        escape_time_s=jnp.min(outcomes.escape_time_s, axis=axis),
+        peak_climb_m=jnp.max(outcomes.peak_climb_m, axis=axis),
+        failed=jnp.all(outcomes.failed, axis=axis),
+    )
+
+
+def as_numpy(outcomes: Outcomes) -> dict[str, np.ndarray]:
+    return {k: np.asarray(v) for k, v in vars(outcomes).items()}
