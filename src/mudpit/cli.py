@@ -225,6 +225,27 @@ def _cmd_rollout(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    import json
+
+    from mudpit.experiments.calibrate import calibrate
+
+    fit = calibrate(args.out, args.budget, seed=args.seed, planner_cells=args.planner_cells)
+    if args.json:
+        print(json.dumps(fit, indent=1))
+    else:
+        for k in fit["knobs"]:
+            lo, hi = k["range"]
+            print(f"{k['path']:32s} fitted {k['fitted']:.4g}  literature {k['literature']}  [{lo}, {hi}]")
+        print(f"ceiling climb-height RMS over the 60 cells: {fit['ceiling_rms_m']:.3f} m (target <= 0.06)")
+        for b in fit["boundaries"]:
+            print(f"  deepest escape b {b['b_m']} mu {b['mu_base']}: paper {b['paper_m']} ours {b['ours_m']}")
+        for name, sr in fit.get("success_rate_pct", {}).items():
+            print(f"  S.R. {name}: {sr}")
+        print(f"wrote {args.out}/fit.json, residuals.csv, boundaries.csv, figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mudpit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -269,6 +290,14 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--seed", type=int, default=0, help="seed of the policy's randomness (default 0)")
     ro.add_argument("--json", action="store_true", help="print the summary as JSON")
     ro.set_defaults(func=_cmd_rollout)
+
+    ca = sub.add_parser("calibrate", help="fit the bounded physical knobs to the paper's Tables 7-8 climbs")
+    ca.add_argument("--out", required=True, help="output directory (rerun with the same one to resume)")
+    ca.add_argument("--budget", type=int, default=24, help="trials (simulated parameter points), default 24")
+    ca.add_argument("--seed", type=int, default=0, help="seed of the optimiser (default 0)")
+    ca.add_argument("--planner-cells", type=int, default=12, help="cells the planner confirms (default 12)")
+    ca.add_argument("--json", action="store_true", help="print fit.json instead of a table")
+    ca.set_defaults(func=_cmd_calibrate)
     return parser
 
 

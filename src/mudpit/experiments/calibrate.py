@@ -1,0 +1,638 @@
+"""Calibrating the world to the paper's: a few bounded physical knobs fitted to Tables 7-8.
+
+The targets are what the paper's best policy reached in the paper's world (Section 4.5.2): the peak
+climb height in each of the 60 cells of Tables 7-8 (b_m 1.8 and 3.3 m, mu_base 0.37 / 0.52 / 0.68, ten
+depths; the depth itself where it escaped) and the deepest escaped depth per (b_m, mu_base), including
+the two b_m 4.8 m values of the text. A faithful world lets a skilled controller reach about the same,
+so what is compared with them is our *ceiling*: the best of a family of scripted manoeuvres
+(:mod:`mudpit.agents.manoeuvres`), and at the fitted point also the recovery heuristic and the planner.
+
+The knobs (:data:`KNOBS`) are global physical parameters of :class:`~mudpit.vehicle.params.VehicleParams`,
+each bounded to the physical range documented beside it; nothing is per scenario. The optimiser is
+CMA-ES (the maintained ``cma`` package) in the unit cube of the knob ranges, so no trial can leave them.
+
+The loss (:func:`fit_loss`) is ``(rms / 0.06 m)^2 + sum_b max(0, |steps_b| - 1)^2 + 0.25 mean_b |steps_b|``:
+the climb-height RMS error over the 60 cells in units of its acceptance target, plus, per boundary b,
+the miss of the deepest escaped depth in depth-grid steps beyond the one step that acceptance allows,
+plus a small pull toward an exact boundary. One trial costs two XLA compilations (the settled starts
+and the family rollout depend on the static vehicle parameters), a few minutes on 2 shared cores.
+
+``mudpit calibrate --out DIR [--budget N]`` writes, atomically:
+
+* ``trials/<key>.json``: every trial (knob values, loss, per-scenario outcomes); a rerun with the same
+  seed asks CMA-ES for the same candidates and reads these instead of simulating again (resume);
+* ``fit.json``: the best knob values beside their ranges, the loss history and the acceptance figures;
+* ``residuals.csv``: paper, ours and error per cell; ``boundaries.csv``: per (b_m, mu_base);
+* ``climb_b1.8.png``, ``climb_b3.3.png``: paper vs ours per b_m (Figs. 33 / 35 style);
+* ``straight_climb_map.png``: the straight full-throttle climb over both test sets at the fitted point.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.manoeuvres import FAMILY_NAMES, ScriptedManoeuvre, episode_outcomes, family
+from mudpit.agents.planner import CEMPlanner
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import make_params
+from mudpit.experiments.io import atomic_write_text, save_figure
+from mudpit.experiments.rollout import run_episodes
+from mudpit.terrain.scenarios import get_scenario, scenario_id, scenario_set
+from mudpit.vehicle.params import VehicleParams
+
+# ---- the paper's targets ----------------------------------------------------------------------------------
+
+#: The depth grid of Tables 7-8 (m), shallow to deep.
+DEPTHS = (0.10, 0.20, 0.30, 0.42, 0.50, 0.60, 0.70, 0.82, 0.90, 1.00)
+#: Tables 7 (b_m 1.8 m) and 8 (b_m 3.3 m): TAMPO's peak climb height (m) per (b_m, mu_base), in the
+#: order of DEPTHS. Where it equals the depth the pit was escaped.
+PAPER_CLIMB_M: dict[tuple[float, float], tuple[float, ...]] = {
+    (1.8, 0.37): (0.100, 0.200, 0.300, 0.420, 0.429, 0.336, 0.334, 0.252, 0.279, 0.258),
+    (1.8, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.579, 0.492, 0.478, 0.405, 0.413),
+    (1.8, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.674, 0.614, 0.603, 0.558),
+    (3.3, 0.37): (0.100, 0.200, 0.300, 0.420, 0.500, 0.542, 0.474, 0.443, 0.387, 0.379),
+    (3.3, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.668, 0.598, 0.569, 0.518),
+    (3.3, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.700, 0.778, 0.706, 0.665),
+}
+#: Deepest escaped depth (m) of b_m 4.8 m, from the text of Section 4.5.2 (mu 0.52 is not given).
+PAPER_BOUNDARY_B48_M = {(4.8, 0.37): 0.70, (4.8, 0.68): 0.82}
+
+
+def paper_boundaries() -> dict[tuple[float, float], float]:
+    """Deepest escaped depth per (b_m, mu_base): Tables 7-8 (climb = depth) and the b_m 4.8 m text."""
+    out = {}
+    for key, climbs in PAPER_CLIMB_M.items():
+        out[key] = max(d for d, h in zip(DEPTHS, climbs, strict=True) if abs(h - d) < 1e-9)
+    return {**out, **PAPER_BOUNDARY_B48_M}
+
+
+def cell_ids() -> list[str]:
+    """The 60 extrapolation scenarios of Tables 7-8, in the order of :func:`paper_cells`."""
+    return [scenario_id("extrap", mu, b, d) for (b, mu) in PAPER_CLIMB_M for d in DEPTHS]
+
+
+def paper_cells() -> list[dict]:
+    return [
+        {"id": scenario_id("extrap", mu, b, d), "b_m": b, "mu_base": mu, "depth": d, "paper_climb_m": h}
+        for (b, mu), climbs in PAPER_CLIMB_M.items()
+        for d, h in zip(DEPTHS, climbs, strict=True)
+    ]
+
+
+# ---- the knobs --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One global physical parameter the fit may move, within its documented range."""
+
+    path: str  # dotted field path in VehicleParams, e.g. "drive.tractive_fraction"
+    low: float
+    high: float
+    unit: str
+    reason: str  # where the range comes from
+
+
+KNOBS: tuple[Knob, ...] = (
+    Knob(
+        "drive.tractive_fraction",
+        0.30,
+        0.60,
+        "of the weight",
+        "torque-limited tractive effort: rated gradeabilities of 20-t single-drum rollers, 30-60 %",
+    ),
+    Knob(
+        "drive.drum_torque_share",
+        0.25,
+        0.75,
+        "of the total",
+        "share of that effort on the drum drive (motor displacements); 0.65 is the static-load split",
+    ),
+    Knob(
+        "soil.moduli_scale",
+        0.5,
+        2.0,
+        "x Wong's clay",
+        "factor on both Bekker moduli: 4.5-18 cm static drum sinkage, firm-wet to very soft clay",
+    ),
+    Knob(
+        "soil.mu_softening_exponent",
+        0.0,
+        2.0,
+        "-",
+        "wetter clay is softer: moduli x (mu / 0.52)^exponent; 0 is no link, 2 gives 0.51x-1.71x",
+    ),
+)
+
+
+def _set_path(obj, path: Sequence[str], value):
+    head, *rest = path
+    if not hasattr(obj, head):
+        raise ValueError(f"{type(obj).__name__} has no field {head!r}")
+    inner = value if not rest else _set_path(getattr(obj, head), rest, value)
+    return dataclasses.replace(obj, **{head: inner})
+
+
+def _get_path(obj, path: str):
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
+
+
+def apply_knobs(values: Mapping[str, float], base: VehicleParams = VehicleParams()) -> VehicleParams:
+    """``base`` with the named knobs set; unknown names and values outside a knob's range are refused."""
+    by_path = {k.path: k for k in KNOBS}
+    vehicle = base
+    for path, value in values.items():
+        if path not in by_path:
+            raise ValueError(f"unknown knob {path!r}; valid: {', '.join(by_path)}")
+        knob = by_path[path]
+        if not (knob.low <= value <= knob.high) or not math.isfinite(value):
+            raise ValueError(f"{path} = {value} lies outside its range [{knob.low}, {knob.high}]")
+        vehicle = _set_path(vehicle, path.split("."), float(value))
+    return vehicle
+
+
+def knob_values(vehicle: VehicleParams) -> dict[str, float | None]:
+    return {k.path: _get_path(vehicle, k.path) for k in KNOBS}
+
+
+def from_unit(x: Sequence[float]) -> dict[str, float]:
+    """Knob values from a point of the unit cube (the optimiser's coordinates)."""
+    return {
+        k.path: k.low + float(np.clip(u, 0.0, 1.0)) * (k.high - k.low) for k, u in zip(KNOBS, x, strict=True)
+    }
+
+
+def to_unit(values: Mapping[str, float | None]) -> np.ndarray:
+    """The unit-cube point of knob values; a knob that is off (None) starts mid-range."""
+    out = []
+    for k in KNOBS:
+        v = values.get(k.path)
+        out.append(0.5 if v is None else (float(v) - k.low) / (k.high - k.low))
+    return np.clip(np.asarray(out), 0.0, 1.0)
+
+
+# ---- outcomes: manoeuvres and the ceiling ----------------------------------------------------------------
+
+
+@jax.jit
+def family_outcomes(params, members):
+    """Outcomes (members, scenarios) of every member of a stacked manoeuvre family on every scenario of
+    the bank, one compiled rollout (the family is a vmapped parameter pytree)."""
+    idx = jnp.arange(params.n_scenarios)
+
+    def one(member):
+        traj = run_episodes(params, ScriptedManoeuvre(), member, jax.random.PRNGKey(0), idx)
+        return episode_outcomes(traj, params.bank.depth, params.config.dt)
+
+    return jax.vmap(one)(members)
+
+
+@jax.jit
+def heuristic_outcomes(params):
+    """Outcomes (1, scenarios) of the recovery heuristic."""
+    idx = jnp.arange(params.n_scenarios)
+    traj = run_episodes(params, RecoveryHeuristic(), (), jax.random.PRNGKey(0), idx)
+    return jax.tree.map(lambda x: x[None], episode_outcomes(traj, params.bank.depth, params.config.dt))
+
+
+def outcome_rows(ids: Sequence[str], names: Sequence[str], outcomes) -> dict[str, dict[str, dict]]:
+    """{scenario id: {controller: {escaped, escape_time_s, peak_climb_m}}} as plain JSON values."""
+    arr = {k: np.asarray(v) for k, v in vars(outcomes).items()}
+    rows: dict[str, dict[str, dict]] = {sid: {} for sid in ids}
+    for m, name in enumerate(names):
+        for s, sid in enumerate(ids):
+            t = float(arr["escape_time_s"][m, s])
+            rows[sid][name] = {
+                "escaped": bool(arr["escaped"][m, s]),
+                "escape_time_s": round(t, 2) if math.isfinite(t) else None,
+                "peak_climb_m": round(float(arr["peak_climb_m"][m, s]), 4),
+            }
+    return rows
+
+
+def ceiling_of(per_controller: Mapping[str, dict]) -> dict:
+    """Best of the controllers on one scenario: escape if any escapes, earliest escape, highest climb."""
+    times = [r["escape_time_s"] for r in per_controller.values() if r["escaped"]]
+    return {
+        "escaped": bool(times),
+        "escape_time_s": min(times) if times else None,
+        "peak_climb_m": max(r["peak_climb_m"] for r in per_controller.values()),
+        "by": max(
+            per_controller,
+            key=lambda n: (per_controller[n]["peak_climb_m"], -(per_controller[n]["escape_time_s"] or 1e9)),
+        ),
+    }
+
+
+# ---- the loss --------------------------------------------------------------------------------------------
+
+
+def depth_step(depth: float | None) -> int:
+    """Index of a depth on the Tables 7-8 grid; -1 for 'nothing escaped'."""
+    if depth is None:
+        return -1
+    return int(np.argmin(np.abs(np.asarray(DEPTHS) - depth)))
+
+
+def score(ceiling: Mapping[str, dict]) -> dict:
+    """Fit figures of a per-scenario ceiling ({id: {escaped, peak_climb_m, ...}}) against the paper."""
+    cells = []
+    for c in paper_cells():
+        if c["id"] not in ceiling:  # a fit on part of the cells (tests) scores those it has
+            continue
+        ours = ceiling[c["id"]]["peak_climb_m"]
+        cells.append({**c, "ours_climb_m": ours, "error_m": round(ours - c["paper_climb_m"], 4)})
+    rms = float(np.sqrt(np.mean([c["error_m"] ** 2 for c in cells])))
+    bounds = []
+    for (b, mu), d_paper in paper_boundaries().items():
+        escaped = [
+            d for d in DEPTHS if ceiling.get(scenario_id("extrap", mu, b, d), {}).get("escaped", False)
+        ]
+        d_ours = max(escaped) if escaped else None
+        steps = depth_step(d_ours) - depth_step(d_paper)
+        bounds.append({"b_m": b, "mu_base": mu, "paper_m": d_paper, "ours_m": d_ours, "steps": steps})
+    return {"rms_m": round(rms, 4), "cells": cells, "boundaries": bounds}
+
+
+def fit_loss(figures: Mapping) -> float:
+    """The scalar the optimiser minimises (see the module docstring)."""
+    steps = np.abs([b["steps"] for b in figures["boundaries"]])
+    return float((figures["rms_m"] / 0.06) ** 2 + np.sum(np.maximum(steps - 1, 0) ** 2) + 0.25 * steps.mean())
+
+
+# ---- one trial --------------------------------------------------------------------------------------------
+
+#: The members in the fit loop: the cheap part of the family that, at the literature point, reaches
+#: every climb the whole family reaches on the Tables 7-8 cells but a few centimetres.
+FIT_MEMBERS = ("straight-1.0", "straight-0.7", "rock-1.0-40/15", "long-axis-1.0")
+
+
+def fit_scenarios() -> list:
+    """The cells of Tables 7-8 and the b_m 4.8 m column whose boundary the text gives."""
+    extra = [scenario_id("extrap", mu, b, d) for (b, mu) in PAPER_BOUNDARY_B48_M for d in DEPTHS]
+    return [get_scenario(i) for i in cell_ids() + extra]
+
+
+def evaluate(vehicle: VehicleParams, scenarios, members=FIT_MEMBERS, config: EnvConfig = EnvConfig()):
+    """Per scenario, per member, the outcome at one parameter point: {id: {member: {...}}}."""
+    params = make_params(scenarios, config, vehicle, heading_samples=1)
+    outcomes = family_outcomes(params, family(members))
+    return outcome_rows([s.id for s in scenarios], members, outcomes)
+
+
+def trial_key(x: np.ndarray) -> str:
+    """A file name for a unit-cube point, stable across runs (the point rounded to 1e-9)."""
+    text = ",".join(f"{u:.9f}" for u in np.asarray(x, float))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _ceiling_table(rows: Mapping[str, Mapping[str, dict]]) -> dict[str, dict]:
+    return {sid: ceiling_of(per) for sid, per in rows.items()}
+
+
+def run_trial(x, out: Path, scenarios, members, config, base) -> dict:
+    """Evaluate one unit-cube point, or read it back if a previous run wrote it. Returns the record."""
+    path = out / "trials" / f"{trial_key(x)}.json"
+    if path.exists():
+        record = json.loads(path.read_text())
+        record["resumed"] = True
+        return record
+    values = from_unit(x)
+    rows = evaluate(apply_knobs(values, base), scenarios, members, config)
+    figures = score(_ceiling_table(rows))
+    record = {
+        "x": [float(u) for u in x],
+        "values": values,
+        "loss": fit_loss(figures),
+        "rms_m": figures["rms_m"],
+        "boundary_steps": [b["steps"] for b in figures["boundaries"]],
+        "outcomes": rows,
+    }
+    atomic_write_text(path, json.dumps(record))
+    return record
+
+
+# ---- the fit -----------------------------------------------------------------------------------------------
+
+
+def fit(
+    out,
+    budget: int,
+    seed: int = 0,
+    popsize: int = 6,
+    sigma0: float = 0.25,
+    base: VehicleParams = VehicleParams(),
+    scenarios=None,
+    members=FIT_MEMBERS,
+    config: EnvConfig = EnvConfig(),
+    progress: bool = True,
+) -> list[dict]:
+    """CMA-ES over the knobs' unit cube from ``base``'s values, ``budget`` trials at most (each written
+    as it finishes; a rerun resumes). Returns the trial records in the order they were asked."""
+    import cma
+    from rich.progress import Progress
+
+    if budget < 1:
+        raise ValueError(f"budget must be at least 1 trial, got {budget}")
+    out = Path(out)
+    scenarios = fit_scenarios() if scenarios is None else list(scenarios)
+    x0 = to_unit(knob_values(base))
+    es = cma.CMAEvolutionStrategy(
+        x0, sigma0, {"bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9}
+    )
+    records: list[dict] = []
+    with Progress(disable=not progress, transient=False) as bar:
+        task = bar.add_task("calibrating", total=budget)
+        # The first trial is the starting point itself, so the fit reports where it began.
+        first = run_trial(x0, out, scenarios, members, config, base)
+        records.append(first)
+        bar.update(task, advance=1, description=f"calibrating (best loss {first['loss']:.2f})")
+        while len(records) < budget and not es.stop():
+            xs = es.ask()
+            losses = []
+            for x in xs[: budget - len(records)]:
+                r = run_trial(np.asarray(x), out, scenarios, members, config, base)
+                records.append(r)
+                losses.append(r["loss"])
+                best = min(rec["loss"] for rec in records)
+                bar.update(task, advance=1, description=f"calibrating (best loss {best:.2f})")
+            if len(losses) < len(xs):
+                break
+            es.tell(xs, losses)
+    return records
+
+
+# ---- the report at the fitted point ---------------------------------------------------------------------
+
+
+def confirm(
+    vehicle: VehicleParams, config: EnvConfig = EnvConfig(), planner_cells: Sequence[str] = ()
+) -> dict:
+    """Every controller of the ceiling at one parameter point, on both test sets.
+
+    The whole manoeuvre family and the recovery heuristic run on the interpolation and extrapolation
+    sets (the straight full-throttle S.R. per set comes out of the same rollout); the planner, the
+    expensive member, runs on ``planner_cells`` only (those where it can still raise the ceiling).
+    """
+    scenarios = list(scenario_set("interp")) + list(scenario_set("extrap"))
+    params = make_params(scenarios, config, vehicle, heading_samples=1)
+    ids = [s.id for s in scenarios]
+    rows = outcome_rows(ids, FAMILY_NAMES, family_outcomes(params, family()))
+    heur = outcome_rows(ids, ["heuristic"], heuristic_outcomes(params))
+    for sid in ids:
+        rows[sid].update(heur[sid])
+    if planner_cells:
+        for sid, r in planner_outcomes(vehicle, config, planner_cells).items():
+            rows[sid]["planner"] = r
+    return rows
+
+
+def planner_outcomes(vehicle: VehicleParams, config: EnvConfig, cells: Sequence[str], planner=None) -> dict:
+    """{id: outcome} of the CEM planner on the listed scenarios (one vmapped episode each)."""
+    planner = CEMPlanner() if planner is None else planner
+    params = make_params([get_scenario(i) for i in cells], config, vehicle, heading_samples=1)
+    traj = run_episodes(params, planner, (), jax.random.PRNGKey(0), jnp.arange(len(cells)))
+    outcomes = jax.tree.map(lambda x: x[None], episode_outcomes(traj, params.bank.depth, config.dt))
+    return {sid: per["planner"] for sid, per in outcome_rows(cells, ["planner"], outcomes).items()}
+
+
+def success_rates(rows: Mapping[str, Mapping[str, dict]], controller: str | None) -> dict[str, float]:
+    """S.R. (%) per test set of one controller (None: the ceiling)."""
+    out = {}
+    for name in ("interp", "extrap"):
+        ids = [sid for sid in rows if sid.startswith(name + "-")]
+        hits = [
+            (ceiling_of(rows[sid]) if controller is None else rows[sid][controller])["escaped"] for sid in ids
+        ]
+        out[name] = round(100.0 * float(np.mean(hits)), 2)
+    return out
+
+
+# ---- writing the report -----------------------------------------------------------------------------------
+
+
+def _csv(rows: Sequence[Mapping], columns: Sequence[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def plot_climb(figures: Mapping, b_m: float, path, title: str):
+    """Peak climb height against depth per mu_base, paper vs ours, for one b_m (Figs. 33/35 style)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.6, 3.8))
+    ax = fig.add_subplot()
+    colours = {0.37: "tab:red", 0.52: "tab:orange", 0.68: "tab:green"}
+    for mu, colour in colours.items():
+        cells = [c for c in figures["cells"] if c["b_m"] == b_m and c["mu_base"] == mu]
+        d = [c["depth"] for c in cells]
+        ax.plot(
+            d, [c["paper_climb_m"] for c in cells], "o--", color=colour, ms=4, lw=1, label=f"paper mu {mu}"
+        )
+        ax.plot(
+            d, [c["ours_climb_m"] for c in cells], "s-", color=colour, ms=3, lw=1.6, label=f"ours mu {mu}"
+        )
+    ax.plot([0, 1.0], [0, 1.0], color="0.6", lw=0.8, ls=":", label="climb = depth (escaped)")
+    ax.set_xlabel("pit depth d (m)")
+    ax.set_ylabel("peak climb height (m)")
+    ax.set_title(f"b_m {b_m} m: {title}", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path, dpi=90)
+
+
+def plot_straight_map(rows: Mapping[str, Mapping[str, dict]], path, title: str):
+    """Straight full-throttle climb outcome over the interpolation and extrapolation sets."""
+    from matplotlib.figure import Figure
+
+    scen = {s.id: s for name in ("interp", "extrap") for s in scenario_set(name)}
+    bms = sorted({scen[sid].b_m for sid in rows})
+    fig = Figure(figsize=(2.6 * len(bms), 2.8))
+    axes = fig.subplots(1, len(bms), sharey=True, squeeze=False)[0]
+    for ax, b in zip(axes, bms, strict=True):
+        for sid, per in rows.items():
+            sc = scen[sid]
+            if sc.b_m != b:
+                continue
+            ok = per["straight-1.0"]["escaped"]
+            ax.scatter(
+                sc.mu_base, sc.depth, s=18, marker="o" if ok else "x", color="tab:green" if ok else "tab:red"
+            )
+        for (bb, mu), d in paper_boundaries().items():
+            if bb == b:
+                ax.scatter(mu, d, s=60, facecolors="none", edgecolors="k", lw=1.0)
+        ax.set_title(f"b_m {b} m", fontsize=8)
+        ax.set_xlabel("mu_base")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("depth (m)")
+    fig.suptitle(f"{title}  (o escaped, x not; black rings: the paper's deepest escape)", fontsize=8)
+    return save_figure(fig, path, dpi=90)
+
+
+def report(out, records: Sequence[dict], rows: Mapping[str, Mapping[str, dict]], base: VehicleParams) -> dict:
+    """Write fit.json, residuals.csv, boundaries.csv and the figures for the best trial; return fit.json."""
+    out = Path(out)
+    best = min(records, key=lambda r: r["loss"])
+    ceiling = _ceiling_table(rows)
+    figures = score(ceiling)
+    sets = {"interp", "extrap"}
+    have_sets = all(any(sid.startswith(n + "-") for sid in rows) for n in sets)
+    controllers = sorted({c for per in rows.values() for c in per})
+    fit_json = {
+        "knobs": [
+            {
+                "path": k.path,
+                "fitted": best["values"][k.path],
+                "literature": _get_path(base, k.path),
+                "range": [k.low, k.high],
+                "unit": k.unit,
+                "reason": k.reason,
+            }
+            for k in KNOBS
+        ],
+        "trials": len(records),
+        "loss_history": [round(r["loss"], 4) for r in records],
+        "fit_loss_best": round(best["loss"], 4),
+        "ceiling_rms_m": figures["rms_m"],
+        "boundaries": figures["boundaries"],
+        "boundaries_within_one_step": all(abs(b["steps"]) <= 1 for b in figures["boundaries"]),
+        "controllers": controllers,
+    }
+    if have_sets:
+        fit_json["success_rate_pct"] = {
+            "straight-1.0": success_rates(rows, "straight-1.0"),
+            "heuristic": success_rates(rows, "heuristic") if "heuristic" in controllers else None,
+            "ceiling": success_rates(rows, None),
+        }
+    atomic_write_text(out / "fit.json", json.dumps(fit_json, indent=2))
+    atomic_write_text(
+        out / "residuals.csv",
+        _csv(
+            [{**c, "by": ceiling[c["id"]]["by"]} for c in figures["cells"]],
+            ["id", "b_m", "mu_base", "depth", "paper_climb_m", "ours_climb_m", "error_m", "by"],
+        ),
+    )
+    atomic_write_text(
+        out / "boundaries.csv", _csv(figures["boundaries"], ["b_m", "mu_base", "paper_m", "ours_m", "steps"])
+    )
+    atomic_write_text(out / "outcomes.json", json.dumps(rows))
+    atomic_write_text(out / "report.md", markdown_report(fit_json, figures, ceiling))
+    title = f"ceiling at the fitted point, RMS {figures['rms_m']:.3f} m"
+    for b in sorted({c["b_m"] for c in figures["cells"]}):
+        plot_climb(figures, b, out / f"climb_b{b}.png", title)
+    if have_sets:
+        plot_straight_map(
+            {sid: per for sid, per in rows.items() if sid.split("-")[0] in sets},
+            out / "straight_climb_map.png",
+            "straight full-throttle climb at the fitted point",
+        )
+    return fit_json
+
+
+def _fmt(v, spec=".3f"):
+    return "-" if v is None else format(v, spec)
+
+
+def markdown_report(fit_json: Mapping, figures: Mapping, ceiling: Mapping[str, dict]) -> str:
+    """The fit tables as Markdown: knobs beside their ranges, boundaries, every cell, the S.R. table."""
+    lines = ["| knob | fitted | literature | range | unit |", "|---|---|---|---|---|"]
+    for k in fit_json["knobs"]:
+        lit = "static-load split" if k["literature"] is None else k["literature"]
+        lines.append(
+            f"| `{k['path']}` | {k['fitted']:.4g} | {lit} | {k['range'][0]}-{k['range'][1]} | {k['unit']} |"
+        )
+    lines += ["", f"Climb-height RMS of the ceiling over the cells: **{figures['rms_m']:.3f} m**.", ""]
+    lines += ["| b_m | mu_base | paper deepest escape (m) | ours (m) | steps |", "|---|---|---|---|---|"]
+    for b in figures["boundaries"]:
+        lines.append(
+            f"| {b['b_m']} | {b['mu_base']} | {b['paper_m']:.2f} | {_fmt(b['ours_m'], '.2f')} "
+            f"| {b['steps']:+d} |"
+        )
+    lines += [
+        "",
+        "| cell | paper climb (m) | ours (m) | error (m) | best controller |",
+        "|---|---|---|---|---|",
+    ]
+    for c in figures["cells"]:
+        by = ceiling[c["id"]]["by"]
+        lines.append(
+            f"| {c['id']} | {c['paper_climb_m']:.3f} | {c['ours_climb_m']:.3f} | {c['error_m']:+.3f} | {by} |"
+        )
+    if "success_rate_pct" in fit_json:
+        lines += ["", "| controller | S.R. interp (%) | S.R. extrap (%) |", "|---|---|---|"]
+        for name, sr in fit_json["success_rate_pct"].items():
+            if sr is not None:
+                lines.append(f"| {name} | {sr['interp']:.1f} | {sr['extrap']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def calibrate(
+    out,
+    budget: int,
+    seed: int = 0,
+    base: VehicleParams = VehicleParams(),
+    config: EnvConfig = EnvConfig(),
+    scenarios=None,
+    members=FIT_MEMBERS,
+    confirm_sets: bool = True,
+    planner_cells: int = 12,
+    progress: bool = True,
+) -> dict:
+    """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
+
+    ``planner_cells``: the planner confirms the ceiling on at most this many Tables 7-8 cells, those
+    where the manoeuvres and the heuristic stay furthest below the paper's climb (it can only raise the
+    ceiling). ``confirm_sets=False`` (tests) keeps the confirmation to the fit scenarios.
+    """
+    records = fit(
+        out,
+        budget,
+        seed=seed,
+        base=base,
+        scenarios=scenarios,
+        members=members,
+        config=config,
+        progress=progress,
+    )
+    best = min(records, key=lambda r: r["loss"])
+    vehicle = apply_knobs(best["values"], base)
+    if confirm_sets:
+        rows = confirm(vehicle, config)
+    else:
+        chosen = fit_scenarios() if scenarios is None else list(scenarios)
+        params = make_params(chosen, config, vehicle, heading_samples=1)
+        ids = [s.id for s in chosen]
+        rows = outcome_rows(ids, members, family_outcomes(params, family(members)))
+        for sid, r in outcome_rows(ids, ["heuristic"], heuristic_outcomes(params)).items():
+            rows[sid].update(r)
+    shortfall = sorted(
+        (c for c in paper_cells() if c["id"] in rows),
+        key=lambda c: max(r["peak_climb_m"] for r in rows[c["id"]].values()) - c["paper_climb_m"],
+    )
+    cells = [
+        c["id"]
+        for c in shortfall[:planner_cells]
+        if max(r["peak_climb_m"] for r in rows[c["id"]].values()) < c["paper_climb_m"]
+    ]
+    if cells:
+        for sid, r in planner_outcomes(vehicle, config, cells).items():
+            rows[sid]["planner"] = r
+    return report(out, records, rows, base)

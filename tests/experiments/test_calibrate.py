@@ -1,0 +1,121 @@
+"""The calibration: the paper's targets, the bounded knobs, the fit figures, and a tiny fit end to end."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from mudpit.env.config import EnvConfig
+from mudpit.experiments import calibrate as cal
+from mudpit.terrain.scenarios import get_scenario
+from mudpit.vehicle.params import VehicleParams
+
+PAPER_DATA = Path(__file__).resolve().parents[3] / "shared" / "paper-data"
+
+
+def test_paper_boundaries_are_tables_7_8_and_the_text():
+    assert cal.paper_boundaries() == {
+        (1.8, 0.37): 0.42,
+        (1.8, 0.52): 0.50,
+        (1.8, 0.68): 0.60,
+        (3.3, 0.37): 0.50,
+        (3.3, 0.52): 0.60,
+        (3.3, 0.68): 0.70,
+        (4.8, 0.37): 0.70,
+        (4.8, 0.68): 0.82,
+    }
+    assert len(cal.paper_cells()) == 60 and len(set(cal.cell_ids())) == 60
+
+
+@pytest.mark.skipif(not (PAPER_DATA / "climb_heights.csv").exists(), reason="paper-data transcription absent")
+def test_embedded_tables_match_the_transcribed_csv():
+    with open(PAPER_DATA / "climb_heights.csv") as f:
+        rows = {
+            (float(r["b_m"]), float(r["mu_base"]), float(r["depth"])): float(r["climb_height"])
+            for r in csv.DictReader(f)
+        }
+    ours = {(c["b_m"], c["mu_base"], c["depth"]): c["paper_climb_m"] for c in cal.paper_cells()}
+    assert ours == rows
+
+
+def test_every_knob_range_is_accepted_by_the_vehicle_and_nothing_beyond():
+    for k in cal.KNOBS:
+        for v in (k.low, k.high):
+            assert cal.knob_values(cal.apply_knobs({k.path: v}))[k.path] == v
+        with pytest.raises(ValueError, match="range"):
+            cal.apply_knobs({k.path: k.high + 0.1 * (k.high - k.low)})
+    with pytest.raises(ValueError, match="unknown knob"):
+        cal.apply_knobs({"soil.k_c": 1.0})
+
+
+def test_unit_cube_round_trip():
+    values = cal.from_unit([0.25] * len(cal.KNOBS))
+    assert cal.to_unit(values) == pytest.approx([0.25] * len(cal.KNOBS))
+    assert cal.trial_key(cal.to_unit(values)) == cal.trial_key([0.25] * len(cal.KNOBS))
+
+
+def _ceiling(shift_m=0.0, escape_deeper=0):
+    """A per-cell ceiling equal to the paper's, climbs shifted and boundaries moved by whole steps."""
+    out = {}
+    bounds = cal.paper_boundaries()
+    for (b, mu), d_paper in bounds.items():
+        limit = cal.DEPTHS[cal.depth_step(d_paper) + escape_deeper]
+        for d in cal.DEPTHS:
+            out[f"extrap-mu{mu:.2f}-b{b:.1f}-d{d:.2f}"] = {"escaped": d <= limit, "peak_climb_m": None}
+    for c in cal.paper_cells():
+        out[c["id"]]["peak_climb_m"] = c["paper_climb_m"] + shift_m
+    return out
+
+
+def test_score_and_loss_of_the_paper_itself_and_of_a_shifted_world():
+    exact = cal.score(_ceiling())
+    assert exact["rms_m"] == 0.0 and all(b["steps"] == 0 for b in exact["boundaries"])
+    assert cal.fit_loss(exact) == 0.0
+    off = cal.score(_ceiling(shift_m=0.06, escape_deeper=2))
+    assert off["rms_m"] == pytest.approx(0.06, abs=1e-4)
+    # RMS at its target costs 1; each boundary two steps deep costs 1 beyond the allowed step, plus 0.5
+    assert cal.fit_loss(off) == pytest.approx(1.0 + 8 * 1.0 + 0.25 * 2, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def tiny_fit(tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibrate")
+    kwargs = {
+        "scenarios": [get_scenario(i) for i in ("extrap-mu0.68-b1.8-d0.70", "extrap-mu0.37-b3.3-d0.42")],
+        "members": ("straight-1.0",),
+        "config": EnvConfig(t_max=30),
+        "progress": False,
+    }
+    fit = cal.calibrate(out, 2, confirm_sets=False, planner_cells=0, **kwargs)
+    return out, fit, kwargs
+
+
+def test_tiny_calibration_writes_its_report(tiny_fit):
+    out, fit, kwargs = tiny_fit
+    assert {p.name for p in out.iterdir()} >= {
+        "fit.json",
+        "residuals.csv",
+        "boundaries.csv",
+        "outcomes.json",
+        "climb_b1.8.png",
+        "climb_b3.3.png",
+        "trials",
+    }
+    assert json.loads((out / "fit.json").read_text()) == fit
+    assert fit["trials"] == 2 and len(list((out / "trials").glob("*.json"))) == 2
+    for k in fit["knobs"]:
+        assert k["range"][0] <= k["fitted"] <= k["range"][1]
+    with open(out / "residuals.csv") as f:
+        assert [r["id"] for r in csv.DictReader(f)] == [s.id for s in kwargs["scenarios"]]
+
+
+def test_a_rerun_resumes_from_the_written_trials(tiny_fit):
+    out, _, kwargs = tiny_fit
+    records = cal.fit(out, 2, **kwargs)
+    assert [r.get("resumed") for r in records] == [True, True]
+
+
+def test_bad_budget_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="budget"):
+        cal.fit(tmp_path, 0, base=VehicleParams())
