@@ -51,6 +51,7 @@ from mudpit.env.functional import make_params
 from mudpit.experiments.io import atomic_write_text, save_figure
 from mudpit.experiments.rollout import run_episodes
 from mudpit.terrain.scenarios import get_scenario, scenario_id, scenario_set
+from mudpit.vehicle.contact import static_axle_loads
 from mudpit.vehicle.params import VehicleParams
 
 # ---- the paper's targets ----------------------------------------------------------------------------------
@@ -166,8 +167,14 @@ def apply_knobs(values: Mapping[str, float], base: VehicleParams = VehicleParams
     return vehicle
 
 
-def knob_values(vehicle: VehicleParams) -> dict[str, float | None]:
-    return {k.path: _get_path(vehicle, k.path) for k in KNOBS}
+def knob_values(vehicle: VehicleParams) -> dict[str, float]:
+    """The knobs' values in ``vehicle``; a drum torque share left at None is the static-load split it
+    stands for."""
+    values = {k.path: _get_path(vehicle, k.path) for k in KNOBS}
+    if values.get("drive.drum_torque_share", 0.0) is None:
+        front, rear = static_axle_loads(vehicle)
+        values["drive.drum_torque_share"] = front / (front + rear)
+    return values
 
 
 def from_unit(x: Sequence[float]) -> dict[str, float]:
@@ -177,13 +184,9 @@ def from_unit(x: Sequence[float]) -> dict[str, float]:
     }
 
 
-def to_unit(values: Mapping[str, float | None]) -> np.ndarray:
-    """The unit-cube point of knob values; a knob that is off (None) starts mid-range."""
-    out = []
-    for k in KNOBS:
-        v = values.get(k.path)
-        out.append(0.5 if v is None else (float(v) - k.low) / (k.high - k.low))
-    return np.clip(np.asarray(out), 0.0, 1.0)
+def to_unit(values: Mapping[str, float]) -> np.ndarray:
+    """The unit-cube point of knob values."""
+    return np.clip([(float(values[k.path]) - k.low) / (k.high - k.low) for k in KNOBS], 0.0, 1.0)
 
 
 # ---- outcomes: manoeuvres and the ceiling ----------------------------------------------------------------
@@ -402,9 +405,15 @@ def confirm(
     return rows
 
 
-def planner_outcomes(vehicle: VehicleParams, config: EnvConfig, cells: Sequence[str], planner=None) -> dict:
+#: The planner as the report runs it: 16 samples of a 2-s horizon, one CEM round per step (320
+#: environment steps per control step), about two minutes per cell-episode on a shared 2-core CPU.
+CONFIRM_PLANNER = CEMPlanner(samples=16, horizon=20, iterations=1, elites=4)
+
+
+def planner_outcomes(
+    vehicle: VehicleParams, config: EnvConfig, cells: Sequence[str], planner=CONFIRM_PLANNER
+) -> dict:
     """{id: outcome} of the CEM planner on the listed scenarios (one vmapped episode each)."""
-    planner = CEMPlanner() if planner is None else planner
     params = make_params([get_scenario(i) for i in cells], config, vehicle, heading_samples=1)
     traj = run_episodes(params, planner, (), jax.random.PRNGKey(0), jnp.arange(len(cells)))
     outcomes = jax.tree.map(lambda x: x[None], episode_outcomes(traj, params.bank.depth, config.dt))
@@ -501,7 +510,7 @@ def report(out, records: Sequence[dict], rows: Mapping[str, Mapping[str, dict]],
             {
                 "path": k.path,
                 "fitted": best["values"][k.path],
-                "literature": _get_path(base, k.path),
+                "literature": knob_values(base)[k.path],
                 "range": [k.low, k.high],
                 "unit": k.unit,
                 "reason": k.reason,
@@ -593,7 +602,7 @@ def calibrate(
     scenarios=None,
     members=FIT_MEMBERS,
     confirm_sets: bool = True,
-    planner_cells: int = 12,
+    planner_cells: int = 6,
     progress: bool = True,
 ) -> dict:
     """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
@@ -636,3 +645,29 @@ def calibrate(
         for sid, r in planner_outcomes(vehicle, config, cells).items():
             rows[sid]["planner"] = r
     return report(out, records, rows, base)
+
+
+# ---- convergence in the physics sub-step ----------------------------------------------------------------
+
+
+def convergence(vehicle: VehicleParams, config: EnvConfig = EnvConfig()) -> dict:
+    """Halve the physics sub-step at one parameter point: how many straight full-throttle outcomes of
+    all 954 scenarios flip, and how far the fit members' ceiling on the Tables 7-8 cells moves (RMS)."""
+    every = [s for name in ("train", "interp", "extrap") for s in scenario_set(name)]
+    cells = [get_scenario(i) for i in cell_ids()]
+    result = {}
+    for label, dt in (("dt", vehicle.physics_dt_s), ("dt/2", vehicle.physics_dt_s / 2)):
+        v = vehicle.replace(physics_dt_s=dt)
+        straight = evaluate(v, every, ("straight-1.0",), config)
+        ceiling = _ceiling_table(evaluate(v, cells, FIT_MEMBERS, config))
+        result[label] = (straight, ceiling)
+    (s1, c1), (s2, c2) = result["dt"], result["dt/2"]
+    flips = sum(s1[i]["straight-1.0"]["escaped"] != s2[i]["straight-1.0"]["escaped"] for i in s1)
+    rms = float(np.sqrt(np.mean([(c1[i]["peak_climb_m"] - c2[i]["peak_climb_m"]) ** 2 for i in c1])))
+    return {
+        "physics_dt_s": [vehicle.physics_dt_s, vehicle.physics_dt_s / 2],
+        "straight_outcome_flips": int(flips),
+        "scenarios": len(s1),
+        "flip_pct": round(100.0 * flips / len(s1), 2),
+        "ceiling_climb_change_rms_m": round(rms, 4),
+    }
