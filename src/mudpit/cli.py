@@ -241,7 +241,9 @@ def _cmd_calibrate(args) -> int:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
     from mudpit.experiments.calibrate import calibrate
 
-    fit = calibrate(args.out, args.budget, seed=args.seed, planner_cells=args.planner_cells)
+    fit = calibrate(
+        args.out, args.budget, seed=args.seed, planner_cells=args.planner_cells, workers=args.workers
+    )
     if args.json:
         print(json.dumps(fit, indent=1))
     else:
@@ -307,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--budget", type=int, default=24, help="trials (simulated parameter points), default 24")
     ca.add_argument("--seed", type=int, default=0, help="seed of the optimiser (default 0)")
     ca.add_argument("--planner-cells", type=int, default=6, help="cells the planner confirms (default 6)")
+    ca.add_argument("--workers", type=int, default=1, help="processes evaluating trials (default 1)")
     ca.add_argument("--json", action="store_true", help="print fit.json instead of a table")
     ca.set_defaults(func=_cmd_calibrate)
     return parser

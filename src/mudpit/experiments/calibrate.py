@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import json
@@ -344,39 +345,60 @@ def fit(
     members=FIT_MEMBERS,
     config: EnvConfig = EnvConfig(),
     progress: bool = True,
+    workers: int = 1,
 ) -> list[dict]:
     """CMA-ES over the knobs' unit cube from ``base``'s values, ``budget`` trials at most (each written
-    as it finishes; a rerun resumes). Returns the trial records in the order they were asked."""
+    as it finishes; a rerun resumes). ``workers`` > 1 evaluates a generation's candidates in that many
+    processes (each compiles its own programs; JAX's CPU compile is single-threaded). Returns the trial
+    records in the order CMA-ES asked for them."""
     import cma
     from rich.progress import Progress
 
     if budget < 1:
         raise ValueError(f"budget must be at least 1 trial, got {budget}")
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
     out = Path(out)
     scenarios = fit_scenarios() if scenarios is None else list(scenarios)
     x0 = to_unit(knob_values(base))
     es = cma.CMAEvolutionStrategy(
         x0, sigma0, {"bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9}
     )
+    trial = functools.partial(
+        run_trial, out=out, scenarios=scenarios, members=members, config=config, base=base
+    )
+    pool = None
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     records: list[dict] = []
-    with Progress(disable=not progress, transient=False) as bar:
-        task = bar.add_task("calibrating", total=budget)
-        # The first trial is the starting point itself, so the fit reports where it began.
-        first = run_trial(x0, out, scenarios, members, config, base)
-        records.append(first)
-        bar.update(task, advance=1, description=f"calibrating (best loss {first['loss']:.2f})")
-        while len(records) < budget and not es.stop():
-            xs = es.ask()
-            losses = []
-            for x in xs[: budget - len(records)]:
-                r = run_trial(np.asarray(x), out, scenarios, members, config, base)
+    try:
+        with Progress(disable=not progress, transient=False) as bar:
+            task = bar.add_task("calibrating", total=budget)
+
+            def done(r):
                 records.append(r)
-                losses.append(r["loss"])
                 best = min(rec["loss"] for rec in records)
                 bar.update(task, advance=1, description=f"calibrating (best loss {best:.2f})")
-            if len(losses) < len(xs):
-                break
-            es.tell(xs, losses)
+
+            # The first trial is the starting point itself, so the fit reports where it began.
+            done(trial(x0))
+            while len(records) < budget and not es.stop():
+                xs = es.ask()
+                todo = [np.asarray(x) for x in xs[: budget - len(records)]]
+                results = pool.map(trial, todo) if pool else map(trial, todo)
+                losses = []
+                for r in results:
+                    done(r)
+                    losses.append(r["loss"])
+                if len(losses) < len(xs):
+                    break
+                es.tell(xs, losses)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     return records
 
 
@@ -604,6 +626,7 @@ def calibrate(
     confirm_sets: bool = True,
     planner_cells: int = 6,
     progress: bool = True,
+    workers: int = 1,
 ) -> dict:
     """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
 
@@ -620,6 +643,7 @@ def calibrate(
         members=members,
         config=config,
         progress=progress,
+        workers=workers,
     )
     best = min(records, key=lambda r: r["loss"])
     vehicle = apply_knobs(best["values"], base)
