@@ -6,9 +6,9 @@ from mudpit.env.config import EnvConfig
 from mudpit.env.functional import make_params
 from mudpit.terrain.scenarios import get_scenario
 
-#: Cells no controller of the literature world escapes in 10 s: low adhesion on a b_m 3.3 m wall,
-#: and a narrow 0.6 m pit at mid adhesion.
-HARD_CELLS = ("extrap-mu0.37-b3.3-d0.42", "extrap-mu0.52-b1.8-d0.60")
+#: Narrow pits no scripted manoeuvre escapes in the literature world (best peak climbs 0.28 m and
+#: 0.33 m over a whole episode): low adhesion at d 0.5 m, mid adhesion at d 0.82 m.
+HARD_CELLS = ("extrap-mu0.37-b1.8-d0.50", "extrap-mu0.52-b1.8-d0.82")
 
 
 @pytest.fixture(scope="session")
