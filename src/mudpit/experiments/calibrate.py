@@ -405,26 +405,63 @@ def fit(
 # ---- the report at the fitted point ---------------------------------------------------------------------
 
 
-def confirm(
-    vehicle: VehicleParams, config: EnvConfig = EnvConfig(), planner_cells: Sequence[str] = ()
-) -> dict:
-    """Every controller of the ceiling at one parameter point, on both test sets.
+def _controller_rows(vehicle: VehicleParams, config: EnvConfig, ids: Sequence[str], controller: str) -> dict:
+    """{id: {name: outcome}} of ``"family"`` (every manoeuvre), ``"heuristic"`` or ``"planner"``."""
+    if controller == "planner":
+        return {sid: {"planner": r} for sid, r in planner_outcomes(vehicle, config, ids).items()}
+    params = make_params([get_scenario(i) for i in ids], config, vehicle, heading_samples=1)
+    if controller == "family":
+        return outcome_rows(ids, FAMILY_NAMES, family_outcomes(params, family()))
+    return outcome_rows(ids, ["heuristic"], heuristic_outcomes(params))
 
-    The whole manoeuvre family and the recovery heuristic run on the interpolation and extrapolation
-    sets (the straight full-throttle S.R. per set comes out of the same rollout); the planner, the
-    expensive member, runs on ``planner_cells`` only (those where it can still raise the ceiling).
+
+def confirm(
+    vehicle: VehicleParams,
+    config: EnvConfig = EnvConfig(),
+    planner_cells: Sequence[str] = (),
+    ids: Sequence[str] | None = None,
+    workers: int = 1,
+) -> dict:
+    """Every controller of the ceiling at one parameter point: {id: {controller: outcome}}.
+
+    The whole manoeuvre family and the recovery heuristic run on ``ids`` (default: the interpolation
+    and extrapolation sets; the straight full-throttle S.R. per set comes out of the same rollout); the
+    planner, the expensive member, runs on ``planner_cells`` only. With ``workers`` > 1 the three run in
+    parallel processes.
     """
-    scenarios = list(scenario_set("interp")) + list(scenario_set("extrap"))
-    params = make_params(scenarios, config, vehicle, heading_samples=1)
-    ids = [s.id for s in scenarios]
-    rows = outcome_rows(ids, FAMILY_NAMES, family_outcomes(params, family()))
-    heur = outcome_rows(ids, ["heuristic"], heuristic_outcomes(params))
-    for sid in ids:
-        rows[sid].update(heur[sid])
-    if planner_cells:
-        for sid, r in planner_outcomes(vehicle, config, planner_cells).items():
-            rows[sid]["planner"] = r
+    if ids is None:
+        ids = [s.id for name in ("interp", "extrap") for s in scenario_set(name)]
+    jobs = [(ids, "family"), (ids, "heuristic")] + (
+        [(list(planner_cells), "planner")] if planner_cells else []
+    )
+    run = functools.partial(_controller_rows, vehicle, config)
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(
+            min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")
+        ) as pool:
+            parts = list(pool.map(run, *zip(*jobs, strict=True)))
+    else:
+        parts = [run(i, c) for i, c in jobs]
+    rows: dict[str, dict] = {sid: {} for sid in ids}
+    for part in parts:
+        for sid, per in part.items():
+            rows.setdefault(sid, {}).update(per)
     return rows
+
+
+def planner_cells_from(record: Mapping, count: int) -> list[str]:
+    """The Tables 7-8 cells where a trial's ceiling falls furthest below the paper's climb (at most
+    ``count``): there the planner may still raise the ceiling."""
+    ceiling = _ceiling_table(record["outcomes"])
+    short = [
+        (ceiling[c["id"]]["peak_climb_m"] - c["paper_climb_m"], c["id"])
+        for c in paper_cells()
+        if c["id"] in ceiling
+    ]
+    return [sid for gap, sid in sorted(short)[:count] if gap < 0]
 
 
 #: The planner as the report runs it: 16 samples of a 2-s horizon, one CEM round per step (320
@@ -647,27 +684,9 @@ def calibrate(
     )
     best = min(records, key=lambda r: r["loss"])
     vehicle = apply_knobs(best["values"], base)
-    if confirm_sets:
-        rows = confirm(vehicle, config)
-    else:
-        chosen = fit_scenarios() if scenarios is None else list(scenarios)
-        params = make_params(chosen, config, vehicle, heading_samples=1)
-        ids = [s.id for s in chosen]
-        rows = outcome_rows(ids, members, family_outcomes(params, family(members)))
-        for sid, r in outcome_rows(ids, ["heuristic"], heuristic_outcomes(params)).items():
-            rows[sid].update(r)
-    shortfall = sorted(
-        (c for c in paper_cells() if c["id"] in rows),
-        key=lambda c: max(r["peak_climb_m"] for r in rows[c["id"]].values()) - c["paper_climb_m"],
-    )
-    cells = [
-        c["id"]
-        for c in shortfall[:planner_cells]
-        if max(r["peak_climb_m"] for r in rows[c["id"]].values()) < c["paper_climb_m"]
-    ]
-    if cells:
-        for sid, r in planner_outcomes(vehicle, config, cells).items():
-            rows[sid]["planner"] = r
+    cells = planner_cells_from(best, planner_cells)
+    ids = None if confirm_sets else [sc.id for sc in (fit_scenarios() if scenarios is None else scenarios)]
+    rows = confirm(vehicle, config, cells, ids=ids, workers=workers)
     return report(out, records, rows, base)
 
 
