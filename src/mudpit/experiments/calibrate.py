@@ -52,7 +52,7 @@ from mudpit.env.functional import make_params
 from mudpit.experiments.io import atomic_write_text, save_figure
 from mudpit.experiments.rollout import run_episodes
 from mudpit.terrain.scenarios import get_scenario, scenario_id, scenario_set
-from mudpit.vehicle.contact import static_axle_loads
+from mudpit.vehicle.geometry import static_axle_loads
 from mudpit.vehicle.params import VehicleParams
 
 # ---- the paper's targets ----------------------------------------------------------------------------------
