@@ -119,3 +119,36 @@ def test_a_rerun_resumes_from_the_written_trials(tiny_fit):
 def test_bad_budget_is_refused(tmp_path):
     with pytest.raises(ValueError, match="budget"):
         cal.fit(tmp_path, 0, base=VehicleParams())
+
+
+def test_report_of_synthetic_outcomes_counts_success_rates_and_writes_every_file(tmp_path):
+    """The report alone (no simulation): straight climbs escape exactly the pits no deeper than 0.3 m,
+    the heuristic none, so the ceiling's S.R. is the straight climb's."""
+    from mudpit.terrain.scenarios import scenario_set
+
+    rows = {}
+    for name in ("interp", "extrap"):
+        for s in scenario_set(name):
+            ok = s.depth <= 0.3 + 1e-9
+            rows[s.id] = {
+                "straight-1.0": {
+                    "escaped": ok,
+                    "escape_time_s": 5.0 if ok else None,
+                    "peak_climb_m": s.depth if ok else 0.1,
+                },
+                "heuristic": {"escaped": False, "escape_time_s": None, "peak_climb_m": 0.05},
+            }
+    record = {"values": cal.knob_values(VehicleParams()), "loss": 1.0, "outcomes": {}}
+    fit = cal.report(tmp_path, [record], rows, VehicleParams())
+    expect = {
+        n: round(100 * sum(s.depth <= 0.3 + 1e-9 for s in scenario_set(n)) / len(scenario_set(n)), 2)
+        for n in ("interp", "extrap")
+    }
+    assert fit["success_rate_pct"]["straight-1.0"] == expect == fit["success_rate_pct"]["ceiling"]
+    assert fit["success_rate_pct"]["heuristic"] == {"interp": 0.0, "extrap": 0.0}
+    assert [b["ours_m"] for b in fit["boundaries"]] == [0.30] * 8
+    assert (tmp_path / "straight_climb_map.png").stat().st_size > 1000
+    assert (
+        "| extrap-mu0.37-b1.8-d0.50 | 0.429 | 0.100 | -0.329 | straight-1.0 |"
+        in (tmp_path / "report.md").read_text()
+    )
