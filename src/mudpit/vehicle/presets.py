@@ -3,6 +3,10 @@
 * ``"literature"``: :class:`~mudpit.vehicle.params.VehicleParams` as defined, every value from the
   literature or an engineering reason given beside it (Wong's wet clay, a 45 % rated gradeability,
   drive torque in proportion to the static axle loads).
+
+A set fitted to the paper's Tables 7-8 joins this table, named for what it is, when a fit beats the
+literature point (``mudpit calibrate``; docs/calibration.md). The fit run so far did not: of its four
+trials the literature point had the lowest loss, so there is no fitted preset yet.
 """
 
 from __future__ import annotations
