@@ -152,3 +152,10 @@ def test_report_of_synthetic_outcomes_counts_success_rates_and_writes_every_file
         "| extrap-mu0.37-b1.8-d0.50 | 0.429 | 0.100 | -0.329 | straight-1.0 |"
         in (tmp_path / "report.md").read_text()
     )
+
+
+def test_cli_refuses_an_empty_budget(tmp_path, capsys):
+    from mudpit.cli import main
+
+    assert main(["calibrate", "--out", str(tmp_path), "--budget", "0"]) == 2
+    assert "budget" in capsys.readouterr().err
