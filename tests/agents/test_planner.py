@@ -29,6 +29,7 @@ def peaks(hard_params):
     return out
 
 
+@pytest.mark.slow  # 51k planning rollouts and four compilations: minutes on 2 cores
 def test_planner_climbs_higher_than_random_and_heuristic_on_hard_cells(peaks):
     for k, cell in enumerate(HARD_CELLS):
         plan, heur, rand = (peaks[n][k] for n in ("planner", "heuristic", "random"))
