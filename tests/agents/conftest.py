@@ -1,0 +1,16 @@
+"""One small bank for the agents' tests: two hard Tables 7-8 cells with a short episode, built once."""
+
+import pytest
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import make_params
+from mudpit.terrain.scenarios import get_scenario
+
+#: Narrow pits no scripted manoeuvre escapes in the literature world (best peak climbs 0.28 m and
+#: 0.33 m over a whole episode): low adhesion at d 0.5 m, mid adhesion at d 0.82 m.
+HARD_CELLS = ("extrap-mu0.37-b1.8-d0.50", "extrap-mu0.52-b1.8-d0.82")
+
+
+@pytest.fixture(scope="session")
+def hard_params():
+    return make_params([get_scenario(i) for i in HARD_CELLS], EnvConfig(t_max=80), heading_samples=1)
