@@ -121,3 +121,82 @@ def gaussian_sample(key: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.
     Gaussian policies, :func:`mudpit.env.actions.sanitize_action`) and the log-probability is that of
     the unclipped draw, as PPO implementations do."""
     return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+
+
+# ---- the off-policy baselines' networks (SAC, DDPG) -------------------------------------------------------
+
+
+class SquashedGaussianActor(nn.Module):
+    """SAC's policy (Haarnoja et al. 2018, Appendix C): a = tanh(u), u ~ N(mu(s), diag(sigma(s)^2)).
+
+    Returns ``(tanh(mean), mean, log_std)``: first the deterministic action used for evaluation (as
+    every actor's first output, see :class:`mudpit.agents.training.ActorPolicy`), then the pre-squash
+    Gaussian, from which :func:`squashed_gaussian_sample` draws an action and its log-probability.
+    The tanh on the sample (not on the mean, as in :class:`GaussianActor`) keeps every
+    draw inside the action box, so the critic is never asked about clipped actions and the
+    reparameterised gradient never meets a clip. log sigma is mapped smoothly onto [-5, 2] (CleanRL's
+    SAC range: wide enough for the target entropy of -2 nats, which needs sigma near 0.1).
+    """
+
+    action_dim: int = ACTION_DIM
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    hidden_sizes: Sequence[int] = HIDDEN_SIZES
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        h = MLP(self.hidden_sizes)(obs)
+        mean = dense(self.action_dim, gain=0.01)(h)
+        raw = dense(self.action_dim, gain=0.01)(h)
+        log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (jnp.tanh(raw) + 1.0)
+        return jnp.tanh(mean), mean, log_std
+
+
+def squashed_gaussian_sample(key: jax.Array, mean: jax.Array, log_std: jax.Array):
+    """(a, log pi(a|s)) for a = tanh(u), u ~ N(mean, sigma^2): the Gaussian log-density less the tanh's
+    log-Jacobian, sum log(1 - tanh(u)^2) = sum 2 (log 2 - u - softplus(-2 u)) (the overflow-free form)."""
+    u = gaussian_sample(key, mean, log_std)
+    log_jacobian = jnp.sum(2.0 * (math.log(2.0) - u - jax.nn.softplus(-2.0 * u)), axis=-1)
+    return jnp.tanh(u), gaussian_log_prob(mean, log_std, u) - log_jacobian
+
+
+class DeterministicActor(nn.Module):
+    """DDPG's policy mu(s) in [-1, 1]^2: the trunk and a tanh head (initial gain 0.01: a near-zero start,
+    so early behaviour is the exploration noise's)."""
+
+    action_dim: int = ACTION_DIM
+    hidden_sizes: Sequence[int] = HIDDEN_SIZES
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return jnp.tanh(dense(self.action_dim, gain=0.01)(MLP(self.hidden_sizes)(obs)))
+
+
+class QCritic(nn.Module):
+    """Q(s, a) on the trunk, the action concatenated to the observation; ``num_critics`` independent
+    networks (SAC's twin critics: 2; DDPG: 1) vmapped over their parameters. Returns (..., num_critics)."""
+
+    num_critics: int = 1
+    hidden_sizes: Sequence[int] = HIDDEN_SIZES
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
+        if self.num_critics < 1:
+            raise ValueError(f"QCritic needs num_critics >= 1, got {self.num_critics}")
+        ensemble = nn.vmap(
+            _QNetwork,
+            variable_axes={"params": 0},
+            split_rngs={"params": True},
+            in_axes=None,
+            out_axes=-1,
+            axis_size=self.num_critics,
+        )
+        return ensemble(self.hidden_sizes)(jnp.concatenate([obs, action], axis=-1))
+
+
+class _QNetwork(nn.Module):
+    hidden_sizes: Sequence[int]
+
+    @nn.compact
+    def __call__(self, obs_action: jax.Array) -> jax.Array:
+        return dense(1, gain=1.0)(MLP(self.hidden_sizes)(obs_action))[..., 0]
