@@ -131,6 +131,8 @@ def _int_list(text: str) -> list[int]:
 def _cmd_bench(args) -> int:
     import json
 
+    if args.train:
+        return _cmd_bench_train(args)
     from mudpit.experiments import bench
 
     results = []
@@ -143,6 +145,35 @@ def _cmd_bench(args) -> int:
         print(json.dumps(rows, indent=1))
     else:
         _print_rows("Throughput (one control step = 0.1 s simulated)", rows)
+    return 0
+
+
+def _cmd_train(args) -> int:
+    from mudpit.env.functional import MudPitEnv
+    from mudpit.experiments.train import make_algorithm, parse_seeds, train
+
+    seeds = parse_seeds(args.seeds)
+    env = MudPitEnv("train")
+    algo = make_algorithm(args.algo, env, args.variant)
+    print(f"building the training set's scenario bank ({len(env.scenarios)} scenarios)...", flush=True)
+    result = train(algo, env.default_params, seeds, args.episodes, args.out, variant=args.variant)
+    print(
+        f"{args.algo}/{args.variant}: {sum(result.episodes_per_seed):,} episodes "
+        f"({', '.join(map(str, result.episodes_per_seed))} per seed), "
+        f"{result.env_steps_per_seed:,} env steps per seed, {result.wall_s:.0f} s; "
+        f"success over the last 500 episodes "
+        f"{100 * result.final_success_rate:.1f} %; log {result.log_path}"
+    )
+    return 0
+
+
+def _cmd_bench_train(args) -> int:
+    import json
+
+    from mudpit.experiments.train_bench import benchmark_training, format_report
+
+    report = benchmark_training(args.algo, iterations=args.iterations)
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
     return 0
 
 
@@ -261,6 +292,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--env", action="store_true", help="also time the full environment (reward, observation)")
     b.add_argument("--json", action="store_true", help="print JSON instead of a table")
     b.set_defaults(func=_cmd_bench)
+
+    # Training: `mudpit train` and `mudpit bench --train` (choices from the code's registries).
+    from mudpit.experiments.train import ALGORITHMS, variants
+
+    b.add_argument("--train", action="store_true", help="time training instead: steps/s, where time goes")
+    b.add_argument("--algo", default="tampo", choices=list(ALGORITHMS), help="algorithm for --train")
+    b.add_argument("--iterations", type=int, default=3, help="timed training iterations for --train")
+
+    tr = sub.add_parser("train", help="train an agent on the training set (resumes from --out)")
+    tr.add_argument("--algo", required=True, choices=list(ALGORITHMS))
+    tr.add_argument("--variant", default="full", choices=list(variants()), help="TAMPO ablation")
+    tr.add_argument("--seeds", default="0", help="seeds, e.g. 0-4 or 0,3 (default 0)")
+    tr.add_argument("--episodes", type=int, default=10000, help="budget: episodes x T_max env steps per seed")
+    tr.add_argument("--out", required=True, help="run directory (checkpoint, episodes.npz)")
+    tr.set_defaults(func=_cmd_train)
 
     ro = sub.add_parser("rollout", help="one episode of a policy: trajectory and Figs. 21-23 style plots")
     ro.add_argument("--policy", required=True, choices=["random", "heuristic"])

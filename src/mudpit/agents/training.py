@@ -155,6 +155,26 @@ def env_loop_step(
     return new_loop, transition, record
 
 
+def td_errors(reward, discount, value, next_target_value, gamma: float) -> jax.Array:
+    """Eqs. (30)/(36): delta_t = r_t + gamma V'(s_t+1) - V(s_t), V' the critic (PPO) or TAMPO's Polyak
+    target critic; ``discount`` (0 on a true termination) stops the bootstrap, a truncation keeps it."""
+    return reward + gamma * discount * next_target_value - value
+
+
+def gae(deltas: jax.Array, done: jax.Array, gamma: float, lam: float) -> jax.Array:
+    """Eq. (40): A_t = sum_k (gamma lambda)^k delta_t+k, the sum stopping where an episode ended.
+
+    ``deltas`` and ``done`` are (T, ...), time first; a reverse ``lax.scan``."""
+
+    def back(acc, x):
+        delta, d = x
+        acc = delta + gamma * lam * (1.0 - d) * acc
+        return acc, acc
+
+    _, adv = jax.lax.scan(back, jnp.zeros_like(deltas[0]), (deltas, done.astype(deltas.dtype)), reverse=True)
+    return adv
+
+
 def polyak_update(target, online, tau):
     """Eq. (39): psi_tgt <- (1 - tau) psi_tgt + tau psi, leaf by leaf."""
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)

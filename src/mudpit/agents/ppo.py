@@ -1,0 +1,206 @@
+"""PPO baseline (Schulman et al. 2017; the paper's Table A2), in the same shape as TAMPO.
+
+Same actor (diagonal Gaussian, tanh mean, bounded log-std) and critic (scalar) networks and the same
+Adam as TAMPO (Section 4.1: "matched network architectures and optimizers"); the same vmapped
+environment loop and GAE (Eq. 40). What makes it PPO is the clipped surrogate
+
+    L^CLIP = E[min(r_t A_t, clip(r_t, 1 - eps, 1 + eps) A_t)],  r_t = pi(a_t|s_t) / pi_old(a_t|s_t),
+
+with a fixed entropy coefficient and the value loss weighted by ``vf_coef``, over ``epochs`` passes of
+minibatches of ``minibatch_size`` samples (Table A2: 10 epochs of 64). Written here rather than taken
+from rejax: rejax's PPO owns its training loop, so it cannot give the per-episode log, checkpoints that
+resume mid-run, or TAMPO's exact environment-step budget. Where Table A2 is silent the choices are
+Stable-Baselines3's PPO defaults (the likely implementation behind the paper's table): advantages
+normalised per minibatch, no value clipping, gradient-norm clip 0.5, one Adam over actor and critic.
+The rollout (``num_envs`` x ``rollout_steps``) is TAMPO's, so both see the same data per update.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from mudpit.agents.networks import (
+    ACTION_DIM,
+    GaussianActor,
+    ValueCritic,
+    gaussian_entropy,
+    gaussian_log_prob,
+    gaussian_sample,
+)
+from mudpit.agents.training import (
+    ActorPolicy,
+    EnvLoop,
+    IterationLog,
+    env_loop_init,
+    env_loop_step,
+    gae,
+    td_errors,
+)
+from mudpit.env.functional import EnvParams, MudPitEnv
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO's hyperparameters: Table A2 as defaults, then the documented choices (module docstring)."""
+
+    # ---- Table A2
+    gamma: float = 0.99
+    learning_rate: float = 3e-4
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    epochs: int = 10
+    minibatch_size: int = 64
+    # ---- where the paper is silent
+    max_grad_norm: float = 0.5
+    sigma_min: float = 0.05
+    sigma_max: float = 1.0
+    sigma_init: float = 0.5
+    num_envs: int = 256
+    rollout_steps: int = 64
+
+    def __post_init__(self):
+        for name in ("gamma", "gae_lambda", "clip_eps"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"PPOConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ("learning_rate", "max_grad_norm", "sigma_min"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("ent_coef", "vf_coef"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("epochs", "minibatch_size", "num_envs", "rollout_steps"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"PPOConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if (self.num_envs * self.rollout_steps) % self.minibatch_size:
+            raise ValueError(
+                f"num_envs * rollout_steps = {self.num_envs * self.rollout_steps} is not divisible by "
+                f"minibatch_size = {self.minibatch_size}"
+            )
+
+
+def clipped_surrogate(log_prob, old_log_prob, advantage, clip_eps: float) -> jax.Array:
+    """PPO's L^CLIP (maximised): E[min(r A, clip(r, 1 - eps, 1 + eps) A)]."""
+    ratio = jnp.exp(log_prob - old_log_prob)
+    return jnp.mean(
+        jnp.minimum(ratio * advantage, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantage)
+    )
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class PPOState:
+    params: dict  # {"actor": ..., "critic": ...}
+    opt: optax.OptState
+    loop: EnvLoop
+    key: jax.Array
+
+
+@dataclass(frozen=True)
+class PPO:
+    config: PPOConfig = PPOConfig()
+    env: MudPitEnv = dataclasses.field(default_factory=MudPitEnv, compare=False)
+    name: str = "ppo"
+
+    @property
+    def actor(self) -> GaussianActor:
+        c = self.config
+        return GaussianActor(ACTION_DIM, c.sigma_min, c.sigma_max, c.sigma_init)
+
+    @property
+    def critic(self) -> ValueCritic:
+        return ValueCritic(1)
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.config.num_envs * self.config.rollout_steps
+
+    @property
+    def policy(self) -> ActorPolicy:
+        return ActorPolicy(self.actor)
+
+    def policy_params(self, train_state: PPOState):
+        return train_state.params["actor"]
+
+    def _optimiser(self):
+        c = self.config
+        return optax.chain(optax.clip_by_global_norm(c.max_grad_norm), optax.adam(c.learning_rate))
+
+    def init(self, key: jax.Array, env_params: EnvParams) -> PPOState:
+        k_actor, k_critic, k_env, key = jax.random.split(key, 4)
+        obs_dummy = jnp.zeros(self.env.observation_space(env_params).shape, jnp.float32)
+        params = {
+            "actor": self.actor.init(k_actor, obs_dummy),
+            "critic": self.critic.init(k_critic, obs_dummy),
+        }
+        loop = env_loop_init(self.env, k_env, env_params, self.config.num_envs)
+        return PPOState(params=params, opt=self._optimiser().init(params), loop=loop, key=key)
+
+    def _value(self, params, obs):
+        return self.critic.apply(params["critic"], obs)[..., 0]
+
+    def _loss(self, params, mb: dict):
+        c = self.config
+        mean, log_std = self.actor.apply(params["actor"], mb["obs"])
+        log_prob = gaussian_log_prob(mean, log_std, mb["action"])
+        adv = mb["advantage"]
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        policy_loss = -clipped_surrogate(log_prob, mb["log_prob"], adv, c.clip_eps)
+        entropy = gaussian_entropy(log_std).mean()
+        value_loss = jnp.mean((mb["return"] - self._value(params, mb["obs"])) ** 2)
+        total = policy_loss - c.ent_coef * entropy + c.vf_coef * value_loss
+        return total, jnp.stack([policy_loss, value_loss, entropy, jnp.exp(log_std).mean()])
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def iteration(self, ts: PPOState, env_params: EnvParams) -> tuple[PPOState, IterationLog]:
+        c = self.config
+        key, k_roll, k_update = jax.random.split(ts.key, 3)
+
+        def one_step(loop, k):
+            k_act, k_env = jax.random.split(k)
+            mean, log_std = self.actor.apply(ts.params["actor"], loop.obs)
+            action = gaussian_sample(k_act, mean, log_std)
+            log_prob = gaussian_log_prob(mean, log_std, action)
+            loop, transition, record = env_loop_step(self.env, loop, action, k_env, env_params)
+            return loop, (transition, log_prob, record)
+
+        loop, (traj, log_prob, records) = jax.lax.scan(
+            one_step, ts.loop, jax.random.split(k_roll, c.rollout_steps)
+        )
+        value = self._value(ts.params, traj.obs)
+        deltas = td_errors(traj.reward, traj.discount, value, self._value(ts.params, traj.next_obs), c.gamma)
+        advantage = gae(deltas, traj.done, c.gamma, c.gae_lambda)
+        flat = lambda x: x.reshape((-1, *x.shape[2:]))  # noqa: E731
+        batch = {
+            "obs": flat(traj.obs),
+            "action": flat(traj.action),
+            "log_prob": flat(log_prob),
+            "advantage": flat(advantage),
+            "return": flat(advantage + value),
+        }
+        n = batch["obs"].shape[0]
+        n_mb = n // c.minibatch_size
+        tx = self._optimiser()
+
+        def grad_step(carry, mb):
+            params, opt = carry
+            (_, aux), grads = jax.value_and_grad(self._loss, has_aux=True)(params, mb)
+            updates, opt = tx.update(grads, opt, params)
+            return (optax.apply_updates(params, updates), opt), aux
+
+        def epoch(carry, k):
+            perm = jax.random.permutation(k, n)
+            mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, c.minibatch_size, *x.shape[1:])), batch)
+            return jax.lax.scan(grad_step, carry, mbs)
+
+        (params, opt), aux = jax.lax.scan(epoch, (ts.params, ts.opt), jax.random.split(k_update, c.epochs))
+        means = aux.reshape(-1, 4).mean(0)
+        scalars = {"actor_loss": means[0], "critic_loss": means[1], "entropy": means[2], "sigma": means[3]}
+        return PPOState(params=params, opt=opt, loop=loop, key=key), IterationLog(records, scalars)
