@@ -63,7 +63,7 @@ class PPOConfig:
     sigma_min: float = 0.05
     sigma_max: float = 1.0
     sigma_init: float = 0.5
-    num_envs: int = 256
+    num_envs: int = 128
     rollout_steps: int = 64
 
     def __post_init__(self):

@@ -104,10 +104,10 @@ class TAMPOConfig:
     sigma_min: float = 0.05
     sigma_max: float = 1.0
     sigma_init: float = 0.5
-    num_envs: int = 256
+    num_envs: int = 128
     rollout_steps: int = 64
     epochs: int = 1
-    minibatches: int = 4
+    minibatches: int = 8
     max_grad_norm: float = 0.5
     normalize_advantages: bool = True
 

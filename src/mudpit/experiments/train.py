@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import io
 import math
@@ -148,6 +149,13 @@ def _identity(algo, run: RunPlan, env_params: EnvParams) -> checkpoint.Identity:
 
 
 # ---- the compiled programs ------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _programs(algo, n_seeds: int) -> _Programs:
+    """One compiled set per (algorithm config, seed count) per process: a resumed or repeated run in
+    the same process (tests, notebooks) reuses the executables."""
+    return _Programs(algo, n_seeds)
 
 
 class _Programs:
@@ -288,7 +296,7 @@ def train(
     out = Path(out)
     run = plan(algo, env_params, seeds, episodes, chunk_iterations, variant)
     identity = _identity(algo, run, env_params)
-    programs = _Programs(algo, len(run.seeds))
+    programs = _programs(algo, len(run.seeds))
     ts = programs.init(run.seeds, env_params)
     done_iterations, log = 0, EpisodeLog()
     if checkpoint.exists(out):

@@ -1,0 +1,187 @@
+"""TAMPO's equations against hand-computed values, its networks' bounds and its ablation switches."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mudpit.agents.networks import GaussianActor, ValueCritic, gaussian_entropy, gaussian_log_prob
+from mudpit.agents.tampo import (
+    VARIANTS,
+    TAMPOConfig,
+    context_temperature,
+    normalized_value_uncertainty,
+    progress_indicator,
+    variant_config,
+)
+from mudpit.agents.training import gae, polyak_update, td_errors
+
+CFG = TAMPOConfig()
+
+
+def test_table5_defaults():
+    c = CFG
+    assert (c.gamma, c.actor_lr, c.critic_lr, c.gae_lambda) == (0.99, 3e-4, 1e-3, 0.95)
+    assert (c.alpha_0, c.beta_h, c.alpha_min) == (0.2, 1e-4, 0.01)
+    assert (c.lambda_d, c.lambda_eta, c.lambda_v, c.tau) == (0.5, 0.2, 0.3, 0.005)
+
+
+@pytest.mark.parametrize(
+    "t, d_star, eta, sigma, expected",
+    [
+        # 0.2 * (1 + 0.5*0.6 - 0.2*0.5 + 0.3*0.4) = 0.2 * 1.32
+        (0, 0.6, 0.5, 0.4, 0.264),
+        # the time decay over training episodes: e^(-1e-4 * 5000) = e^-0.5
+        (5000, 0.6, 0.5, 0.4, 0.264 * math.exp(-0.5)),
+        # plain alpha_0 without context
+        (0, 0.0, 0.0, 0.0, 0.2),
+        # strong progress drives the bracket negative: the alpha_min clamp
+        (0, 0.6, 10.0, 0.4, 0.01),
+        # decayed below alpha_min: 0.2 * e^-5 * 1 = 0.00135 -> 0.01
+        (50000, 0.0, 0.0, 0.0, 0.01),
+    ],
+)
+def test_eq35_context_temperature(t, d_star, eta, sigma, expected):
+    alpha = context_temperature(jnp.float32(t), jnp.float32(d_star), jnp.float32(eta), jnp.float32(sigma), CFG)
+    assert float(alpha) == pytest.approx(expected, rel=1e-5)
+
+
+def test_eq35_is_per_sample():
+    d_star = jnp.array([0.0, 0.5, 1.0])
+    alpha = context_temperature(jnp.zeros(3), d_star, jnp.zeros(3), jnp.zeros(3), CFG)
+    np.testing.assert_allclose(alpha, 0.2 * (1 + 0.5 * d_star), rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "variant, signal", [("no-terrain", "d_star"), ("no-progress", "eta"), ("no-uncertainty", "sigma")]
+)
+def test_each_ablation_removes_its_term(variant, signal):
+    base = {"d_star": 0.2, "eta": 0.3, "sigma": 0.1}
+    moved = {**base, signal: base[signal] + 0.5}
+
+    def alpha(cfg, s):
+        return float(context_temperature(jnp.float32(100), s["d_star"], s["eta"], s["sigma"], cfg))
+
+    full, ablated = variant_config("full"), variant_config(variant)
+    assert alpha(full, moved) != pytest.approx(alpha(full, base))  # the full rule reads the signal ...
+    assert alpha(ablated, moved) == pytest.approx(alpha(ablated, base))  # ... the variant does not
+    others = [k for k in base if k != signal]  # and keeps the other two
+    for other in others:
+        assert alpha(ablated, {**base, other: base[other] + 0.5}) != pytest.approx(alpha(ablated, base))
+
+
+def test_fixed_alpha_ignores_context_and_time():
+    cfg = variant_config("fixed-alpha")
+    alpha = context_temperature(jnp.array([0.0, 9000.0]), jnp.array([0.0, 1.0]), jnp.array([5.0, 0.0]),
+                                jnp.array([0.0, 1.0]), cfg)  # fmt: skip
+    np.testing.assert_allclose(alpha, VARIANTS["fixed-alpha"]["fixed_alpha"])
+    assert VARIANTS["fixed-alpha"]["fixed_alpha"] == pytest.approx(0.2 * (1 - math.exp(-1)), abs=1e-3)
+
+
+def test_unknown_variant_and_bad_config_are_refused():
+    with pytest.raises(ValueError, match="valid variants"):
+        variant_config("no-such")
+    with pytest.raises(ValueError, match="alpha_min"):
+        TAMPOConfig(alpha_min=0.0)
+    with pytest.raises(ValueError, match="ensemble"):
+        TAMPOConfig(num_value_heads=1)
+    with pytest.raises(ValueError, match="divisible"):
+        TAMPOConfig(num_envs=3, rollout_steps=3, minibatches=2)
+
+
+def test_eq32_progress_indicator():
+    eta = progress_indicator(jnp.float32(2.0), jnp.float32(5.0), 0.9)
+    assert float(eta) == pytest.approx(0.9 * 2.0 + 0.1 * 5.0)
+    # backward motion (negative r_progress) only decays eta: max(0, r_progress)
+    assert float(progress_indicator(jnp.float32(2.0), jnp.float32(-7.0), 0.9)) == pytest.approx(1.8)
+
+
+def test_eqs33_34_running_max_normalisation():
+    sigma = jnp.array([[1.0, 2.0], [0.5, 0.5], [4.0, 1.0]])  # (T, N)
+    nor, new_max = normalized_value_uncertainty(sigma, jnp.float32(3.0))
+    # running max over time and envs: 3 (prior), 3, 4
+    expected = np.array([[1 / 3, 2 / 3], [0.5 / 3, 0.5 / 3], [1.0, 0.25]])
+    np.testing.assert_allclose(nor, expected, rtol=1e-6)
+    assert float(new_max) == 4.0
+    assert float(jnp.max(nor)) <= 1.0
+
+
+def _gae_reference(deltas, dones, gamma, lam):
+    """Plain-Python Eq. (40), one environment: sum_k (gamma lambda)^k delta_{t+k} up to the episode end."""
+    out = [0.0] * len(deltas)
+    for t in range(len(deltas)):
+        acc, factor = 0.0, 1.0
+        for k in range(t, len(deltas)):
+            acc += factor * deltas[k]
+            if dones[k]:
+                break
+            factor *= gamma * lam
+        out[t] = acc
+    return out
+
+
+def test_eq40_gae_matches_plain_python():
+    rng = np.random.default_rng(0)
+    deltas = rng.normal(size=(12, 3)).astype(np.float32)
+    dones = rng.random((12, 3)) < 0.25
+    got = np.asarray(gae(jnp.asarray(deltas), jnp.asarray(dones), 0.99, 0.95))
+    for env in range(3):
+        ref = _gae_reference(list(deltas[:, env]), list(dones[:, env]), 0.99, 0.95)
+        np.testing.assert_allclose(got[:, env], ref, rtol=1e-5, atol=1e-6)
+
+
+def test_eq36_td_error_bootstraps_only_where_discount_says():
+    reward, value, next_v = jnp.float32(1.0), jnp.float32(2.0), jnp.float32(10.0)
+    assert float(td_errors(reward, 1.0, value, next_v, 0.99)) == pytest.approx(1.0 + 9.9 - 2.0)  # truncation
+    assert float(td_errors(reward, 0.0, value, next_v, 0.99)) == pytest.approx(1.0 - 2.0)  # termination
+
+
+def test_eq39_polyak_update():
+    target = {"w": jnp.array([0.0, 1.0]), "b": jnp.float32(2.0)}
+    online = {"w": jnp.array([1.0, 1.0]), "b": jnp.float32(0.0)}
+    new = polyak_update(target, online, 0.005)
+    np.testing.assert_allclose(new["w"], [0.005, 1.0])
+    assert float(new["b"]) == pytest.approx(2.0 * 0.995)
+    copied = polyak_update(target, online, 1.0)
+    np.testing.assert_allclose(copied["w"], online["w"])
+
+
+def test_actor_sigma_bounds_and_tanh_mean_hold_for_extreme_weights():
+    actor = GaussianActor(sigma_min=0.05, sigma_max=1.0)
+    params = actor.init(jax.random.PRNGKey(0), jnp.zeros(9))
+    huge = jax.tree.map(lambda x: x * 1e3, params)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (64, 9)) * 10
+    for p in (params, huge):
+        mean, log_std = actor.apply(p, obs)
+        assert mean.shape == (64, 2) and bool(jnp.all(jnp.abs(mean) <= 1.0))
+        sigma = jnp.exp(log_std)
+        assert bool(jnp.all(sigma >= 0.05 * (1 - 1e-5))) and bool(jnp.all(sigma <= 1.0 + 1e-6))
+    _, log_std0 = actor.apply(params, obs)
+    np.testing.assert_allclose(jnp.exp(log_std0), 0.5, rtol=0.05)  # sigma_init
+
+
+def test_networks_have_the_paper_topology():
+    critic = ValueCritic(num_heads=5)
+    params = critic.init(jax.random.PRNGKey(0), jnp.zeros(9))
+    kernels = sorted(p["kernel"].shape for p in jax.tree.leaves(params, is_leaf=lambda x: "kernel" in x))
+    assert kernels == sorted([(9, 400), (400, 300), (300, 200), (200, 100), (100, 5)])
+
+
+def test_gaussian_log_prob_and_entropy():
+    mean, log_std = jnp.array([0.1, -0.3]), jnp.log(jnp.array([0.5, 0.2]))
+    a = jnp.array([0.4, 0.0])
+    ref = jax.scipy.stats.norm.logpdf(a, mean, jnp.exp(log_std)).sum()
+    assert float(gaussian_log_prob(mean, log_std, a)) == pytest.approx(float(ref), rel=1e-6)
+    ref_h = sum(0.5 * math.log(2 * math.pi * math.e * s**2) for s in (0.5, 0.2))
+    assert float(gaussian_entropy(log_std)) == pytest.approx(ref_h, rel=1e-6)
+
+
+def test_variants_config_roundtrip():
+    for name, overrides in VARIANTS.items():
+        cfg = variant_config(name)
+        for k, v in overrides.items():
+            assert getattr(cfg, k) == v
+        assert dataclasses.replace(cfg) == cfg
