@@ -45,7 +45,9 @@ def test_table5_defaults():
     ],
 )
 def test_eq35_context_temperature(t, d_star, eta, sigma, expected):
-    alpha = context_temperature(jnp.float32(t), jnp.float32(d_star), jnp.float32(eta), jnp.float32(sigma), CFG)
+    alpha = context_temperature(
+        jnp.float32(t), jnp.float32(d_star), jnp.float32(eta), jnp.float32(sigma), CFG
+    )
     assert float(alpha) == pytest.approx(expected, rel=1e-5)
 
 
@@ -185,3 +187,38 @@ def test_variants_config_roundtrip():
         for k, v in overrides.items():
             assert getattr(cfg, k) == v
         assert dataclasses.replace(cfg) == cfg
+
+
+# ---- learning ---------------------------------------------------------------------------------------------
+
+#: Easy training scenarios: the highest adhesion, the widest pits, the shallowest depths.
+EASY = (
+    "train-mu0.70-b5.0-d0.08",
+    "train-mu0.70-b4.5-d0.08",
+    "train-mu0.65-b5.0-d0.08",
+    "train-mu0.70-b5.0-d0.16",
+)
+LEARN_ITERATIONS = 40
+
+
+def test_short_tampo_run_escapes_more_often_than_random():
+    """A few dozen iterations (~40k steps) on four easy pits, fixed seed: TAMPO's deterministic policy
+    escapes clearly more often than the uniform random policy on the same pits."""
+    from mudpit.agents.policy import RandomPolicy
+    from mudpit.agents.tampo import TAMPO
+    from mudpit.env.functional import MudPitEnv
+    from mudpit.experiments.rollout import run_episodes
+
+    env = MudPitEnv(scenario_ids=EASY)
+    params = env.default_params
+    algo = TAMPO(TAMPOConfig(num_envs=32, rollout_steps=32, minibatches=4), env)
+    ts = algo.init(jax.random.PRNGKey(0), params)
+    for _ in range(LEARN_ITERATIONS):
+        ts, _ = algo.iteration(ts, params)
+    scenarios = jnp.tile(jnp.arange(len(EASY)), 4)
+    key = jax.random.PRNGKey(7)
+    trained = run_episodes(params, algo.policy, algo.policy_params(ts), key, scenarios)
+    random = run_episodes(params, RandomPolicy(), (), key, scenarios)
+    rate = lambda out: float(jnp.mean(jnp.any(out["success"] & out["alive"], axis=1)))  # noqa: E731
+    print(f"success: trained {rate(trained):.2f}, random {rate(random):.2f}")
+    assert rate(trained) >= rate(random) + 0.5

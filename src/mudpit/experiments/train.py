@@ -48,6 +48,10 @@ ALGORITHMS = {
     "sac": ("mudpit.agents.sac", "SAC", "SACConfig"),
     "ddpg": ("mudpit.agents.ddpg", "DDPG", "DDPGConfig"),
 }
+#: Environment steps per seed between checkpoints (and host log extractions) when the caller does not
+#: set ``chunk_iterations``: ~39 checkpoints over the paper's 2.56 M-step budget, whatever an
+#: algorithm's iteration size (off-policy states carry a replay buffer of ~90 MB).
+CHUNK_STEPS = 65536
 #: Episode columns of the log, from each finished (step, env) of an IterationLog.
 EPISODE_COLUMNS = ("episode_return", "length", "success", "escape_time_s", "r_tae")
 
@@ -114,7 +118,9 @@ class RunPlan:
         return math.ceil(self.iterations / self.chunk_iterations)
 
 
-def plan(algo, env_params: EnvParams, seeds, episodes: int, chunk_iterations: int, variant: str) -> RunPlan:
+def plan(algo, env_params: EnvParams, seeds, episodes: int, chunk_iterations: int | None, variant: str):
+    if chunk_iterations is None:
+        chunk_iterations = max(1, round(CHUNK_STEPS / algo.steps_per_iteration))
     if chunk_iterations < 1:
         raise ValueError(f"chunk_iterations must be >= 1, got {chunk_iterations}")
     per_iter = algo.steps_per_iteration
@@ -284,14 +290,15 @@ def train(
     seeds,
     episodes: int,
     out: str | Path,
-    chunk_iterations: int = 4,
+    chunk_iterations: int | None = None,
     variant: str = "full",
     show_progress: bool = True,
     stop_after_chunks: int | None = None,
     success_window: int = 500,
 ) -> TrainResult:
     """Train ``algo`` for the ``episodes`` budget on every seed, resuming from ``out`` if it holds a
-    checkpoint of the same run. ``stop_after_chunks`` ends early (tests, benchmarks); the run stays
+    checkpoint of the same run. ``chunk_iterations`` defaults to ~``CHUNK_STEPS`` steps per chunk.
+    ``stop_after_chunks`` ends early (tests, benchmarks); the run stays
     resumable."""
     out = Path(out)
     run = plan(algo, env_params, seeds, episodes, chunk_iterations, variant)

@@ -1,0 +1,129 @@
+"""Training runs end to end on a tiny budget: the log, resume after a stop, refusal of bad checkpoints."""
+
+import json
+import shutil
+
+import jax
+import numpy as np
+import pytest
+
+from mudpit.env.functional import MudPitEnv
+from mudpit.experiments import checkpoint
+from mudpit.experiments.train import make_algorithm, parse_seeds, step_budget, train
+
+SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
+#: 8 envs x 16 steps = 128 steps per iteration; 2 episodes x 256 = 512 steps -> 4 iterations, 2 chunks.
+SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
+EPISODES, CHUNK = 2, 2
+
+
+@pytest.fixture(scope="module")
+def env():
+    return MudPitEnv(scenario_ids=SCENARIOS)
+
+
+@pytest.fixture(scope="module")
+def env_params(env):
+    return env.default_params
+
+
+@pytest.fixture(scope="module")
+def algo(env):
+    return make_algorithm("tampo", env, **SMALL)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory, algo, env_params):
+    out = tmp_path_factory.mktemp("full")
+    result = train(algo, env_params, (0, 1), EPISODES, out, chunk_iterations=CHUNK, show_progress=False)
+    return out, result
+
+
+@pytest.fixture(scope="module")
+def resumed_run(tmp_path_factory, algo, env_params):
+    out = tmp_path_factory.mktemp("resumed")
+    first = train(algo, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False, stop_after_chunks=1)
+    second = train(algo, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False)
+    return out, first, second
+
+
+def test_budget_is_episodes_times_t_max(full_run, env_params):
+    _, result = full_run
+    assert step_budget(EPISODES, env_params.config.t_max) == 512
+    assert result.env_steps_per_seed == 512
+    assert result.plan.iterations == 4
+
+
+def test_log_holds_every_finished_episode(full_run):
+    out, result = full_run
+    with np.load(out / "episodes.npz") as f:
+        cols = {k: f[k] for k in f.files}
+    assert set(cols) >= {"seed", "episode", "episode_return", "length", "success", "escape_time_s", "r_tae"}
+    assert {"alpha", "actor_loss", "critic_loss"} <= set(cols)
+    assert [int(np.sum(cols["seed"] == s)) for s in (0, 1)] == result.episodes_per_seed
+    # 8 envs x 512 steps: at least two full-length episodes per env slot can end, every env ends >= 1
+    assert min(result.episodes_per_seed) >= 8
+    assert np.all(cols["length"] >= 1) and np.all(cols["length"] <= 256)
+    assert np.all(np.isnan(cols["escape_time_s"]) == ~cols["success"])
+    for s in (0, 1):
+        np.testing.assert_array_equal(
+            cols["episode"][cols["seed"] == s], np.arange(result.episodes_per_seed[s])
+        )
+
+
+def test_resume_ends_with_the_same_episodes_and_a_finite_state(full_run, resumed_run, algo, env_params):
+    full_out, full = full_run
+    out, first, second = resumed_run
+    assert first.env_steps_per_seed == 256 and second.resumed_from_iteration == 2
+    assert second.episodes_per_seed == full.episodes_per_seed
+    with np.load(full_out / "episodes.npz") as a, np.load(out / "episodes.npz") as b:
+        np.testing.assert_array_equal(a["episode_return"], b["episode_return"])
+    template = jax.tree.map(lambda x: np.stack([x, x]), algo.init(jax.random.PRNGKey(0), env_params))
+    identity_meta = json.loads((out / checkpoint.METADATA).read_text())
+    state, _ = checkpoint.load(out, template, checkpoint.Identity(**{k: identity_meta[k] for k in (
+        "algorithm", "variant", "config_hash", "package_version")}))  # fmt: skip
+    for leaf in jax.tree.leaves(state):
+        if np.issubdtype(np.asarray(leaf).dtype, np.floating):
+            assert np.all(np.isfinite(leaf))
+    assert len(list(out.glob("state-*.msgpack"))) == 1  # older states are removed
+
+
+def test_truncated_checkpoint_is_refused(full_run, tmp_path, algo, env_params):
+    out = tmp_path / "run"
+    shutil.copytree(full_run[0], out)
+    state_file = next(out.glob("state-*.msgpack"))
+    state_file.write_bytes(state_file.read_bytes()[:1000])
+    with pytest.raises(checkpoint.CheckpointError, match="truncated or corrupt"):
+        train(algo, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False)
+
+
+def test_corrupt_metadata_is_refused(full_run, tmp_path, algo, env_params):
+    out = tmp_path / "run"
+    shutil.copytree(full_run[0], out)
+    (out / checkpoint.METADATA).write_text("{ not json")
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable"):
+        train(algo, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False)
+
+
+def test_mismatched_checkpoint_is_refused(full_run, tmp_path, env, env_params):
+    out = tmp_path / "run"
+    shutil.copytree(full_run[0], out)
+    other = make_algorithm("tampo", env, **{**SMALL, "critic_lambda": 0.0})
+    with pytest.raises(checkpoint.CheckpointError, match="config_hash"):
+        train(other, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False)
+    ppo = make_algorithm("ppo", env, num_envs=8, rollout_steps=16, minibatch_size=64)
+    with pytest.raises(checkpoint.CheckpointError, match="algorithm 'tampo'"):
+        train(ppo, env_params, (0, 1), EPISODES, out, CHUNK, show_progress=False)
+
+
+def test_bad_inputs_are_refused(env):
+    with pytest.raises(ValueError, match="valid algorithms"):
+        make_algorithm("a3c", env)
+    with pytest.raises(ValueError, match="TAMPO ablation"):
+        make_algorithm("ppo", env, variant="no-terrain")
+    with pytest.raises(ValueError, match="valid keys"):
+        make_algorithm("tampo", env, num_env=3)
+    assert parse_seeds("0-4") == (0, 1, 2, 3, 4) and parse_seeds("1,5") == (1, 5)
+    for bad in ("a-b", "3,3", ""):
+        with pytest.raises(ValueError, match="--seeds"):
+            parse_seeds(bad)
