@@ -7,19 +7,22 @@ import jax
 import numpy as np
 import pytest
 
+from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments.train import make_algorithm, parse_seeds, step_budget, train
 
 SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
-#: 8 envs x 16 steps = 128 steps per iteration; 2 episodes x 256 = 512 steps -> 4 iterations, 2 chunks.
+#: Episodes of T_max = 16 steps, so that a tiny budget ends many: 32 episodes x 16 = 512 steps per seed;
+#: 8 envs x 16 steps = 128 steps per iteration -> 4 iterations in 2 chunks, 64 steps per env.
+T_MAX = 16
 SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
-EPISODES, CHUNK = 2, 2
+EPISODES, CHUNK = 32, 2
 
 
 @pytest.fixture(scope="module")
 def env():
-    return MudPitEnv(scenario_ids=SCENARIOS)
+    return MudPitEnv(scenario_ids=SCENARIOS, config=EnvConfig(t_max=T_MAX))
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +52,7 @@ def resumed_run(tmp_path_factory, algo, env_params):
 
 def test_budget_is_episodes_times_t_max(full_run, env_params):
     _, result = full_run
-    assert step_budget(EPISODES, env_params.config.t_max) == 512
+    assert step_budget(EPISODES, T_MAX) == 512
     assert result.env_steps_per_seed == 512
     assert result.plan.iterations == 4
 
@@ -61,9 +64,9 @@ def test_log_holds_every_finished_episode(full_run):
     assert set(cols) >= {"seed", "episode", "episode_return", "length", "success", "escape_time_s", "r_tae"}
     assert {"alpha", "actor_loss", "critic_loss"} <= set(cols)
     assert [int(np.sum(cols["seed"] == s)) for s in (0, 1)] == result.episodes_per_seed
-    # 8 envs x 512 steps: at least two full-length episodes per env slot can end, every env ends >= 1
-    assert min(result.episodes_per_seed) >= 8
-    assert np.all(cols["length"] >= 1) and np.all(cols["length"] <= 256)
+    # 64 steps per env: every env ends at least 64 / T_max episodes (more if some end early)
+    assert min(result.episodes_per_seed) >= 8 * 64 // T_MAX
+    assert np.all(cols["length"] >= 1) and np.all(cols["length"] <= T_MAX)
     assert np.all(np.isnan(cols["escape_time_s"]) == ~cols["success"])
     for s in (0, 1):
         np.testing.assert_array_equal(
@@ -75,6 +78,7 @@ def test_resume_ends_with_the_same_episodes_and_a_finite_state(full_run, resumed
     full_out, full = full_run
     out, first, second = resumed_run
     assert first.env_steps_per_seed == 256 and second.resumed_from_iteration == 2
+    assert second.env_steps_per_seed == 512
     assert second.episodes_per_seed == full.episodes_per_seed
     with np.load(full_out / "episodes.npz") as a, np.load(out / "episodes.npz") as b:
         np.testing.assert_array_equal(a["episode_return"], b["episode_return"])
@@ -82,7 +86,11 @@ def test_resume_ends_with_the_same_episodes_and_a_finite_state(full_run, resumed
     identity_meta = json.loads((out / checkpoint.METADATA).read_text())
     state, _ = checkpoint.load(out, template, checkpoint.Identity(**{k: identity_meta[k] for k in (
         "algorithm", "variant", "config_hash", "package_version")}))  # fmt: skip
-    for leaf in jax.tree.leaves(state):
+    # networks, optimiser moments, TAMPO's context; the env state is left out: its adhesion ring buffer
+    # marks unseen slots with -inf on purpose
+    learner = (state.actor_params, state.critic_params, state.target_critic_params, state.actor_opt,
+               state.critic_opt, state.eta, state.sigma_v_max, state.loop.obs)  # fmt: skip
+    for leaf in jax.tree.leaves(learner):
         if np.issubdtype(np.asarray(leaf).dtype, np.floating):
             assert np.all(np.isfinite(leaf))
     assert len(list(out.glob("state-*.msgpack"))) == 1  # older states are removed
