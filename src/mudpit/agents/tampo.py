@@ -38,8 +38,11 @@ section):
   lambda) propagates a reward ~20 steps per update instead of one, which the budget of a few thousand
   gradient steps needs: a one-step target behind a tau = 0.005 Polyak lag moves value information
   about one control step per ~200 updates.
-* Advantages are normalised per minibatch (zero mean, unit std), so that alpha's scale (0.2 .. 0.01,
-  Table 5, the SAC-style temperature range) means the same at every reward scale.
+* Advantages enter Eq. (42) as they are, not normalised per minibatch (PPO implementations' habit):
+  Table 5's alpha range (0.2 .. 0.01) is SAC's, set against raw returns. Measured: with normalised
+  advantages the entropy bonus outweighs the policy gradient, sigma sits at sigma_max from the first
+  iterations and the training success rate stays flat (~55 % over 1.1 M steps on the training set,
+  ``benchmarks/tampo_choices.py ... normalize_advantages=True``).
 * ``epochs``: the objective of Eq. (42) has no importance ratio, so it is exact only for data of the
   current policy; the default takes one pass over each rollout (in ``minibatches`` steps), as A2C does.
 * eta_t restarts at 0 with every episode (it tracks progress in *this* pit); rho_eta = 0.9 (a ~1-s
@@ -109,7 +112,7 @@ class TAMPOConfig:
     epochs: int = 1
     minibatches: int = 8
     max_grad_norm: float = 0.5
-    normalize_advantages: bool = True
+    normalize_advantages: bool = False
 
     def __post_init__(self):
         for name in ("gamma", "gae_lambda", "critic_lambda", "rho_eta", "tau"):
