@@ -43,8 +43,10 @@ section):
   advantages the entropy bonus outweighs the policy gradient, sigma sits at sigma_max from the first
   iterations and the training success rate stays flat (~55 % over 1.1 M steps on the training set,
   ``benchmarks/tampo_choices.py ... normalize_advantages=True``).
-* ``epochs``: the objective of Eq. (42) has no importance ratio, so it is exact only for data of the
-  current policy; the default takes one pass over each rollout (in ``minibatches`` steps), as A2C does.
+* ``epochs = 2`` passes over each rollout in ``minibatches = 8`` steps. Eq. (42) has no importance
+  ratio, so a second pass uses slightly stale data; measured on the training set it still learns
+  faster per environment step than one pass (success 0.65 / 0.62 vs 0.60 / 0.58 at 197k / 393k steps,
+  ``benchmarks/tampo_choices.py``), and a single pass let sigma drift up to ~1 by 460k steps.
 * eta_t restarts at 0 with every episode (it tracks progress in *this* pit); rho_eta = 0.9 (a ~1-s
   window, the same smoothing as the paper's rho_D for D*_t).
 * sigma_min = 0.05 of the action's half range (the paper gives the floor, not its value), sigma_max = 1.
@@ -109,7 +111,7 @@ class TAMPOConfig:
     sigma_init: float = 0.5
     num_envs: int = 128
     rollout_steps: int = 64
-    epochs: int = 1
+    epochs: int = 2
     minibatches: int = 8
     max_grad_norm: float = 0.5
     normalize_advantages: bool = False
