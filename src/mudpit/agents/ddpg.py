@@ -31,9 +31,10 @@ long enough to move the 22-t machine, which white noise at 10 Hz would not).
 
 **Choices where the paper is silent** (all in :class:`DDPGConfig`): ``update_to_data`` = 1/32
 (16 updates of batch 128 per 512 transitions: each transition in 4 minibatch samples on average, the
-same replay ratio as SAC's default; one DDPG update costs about a third of a SAC update, see
-:mod:`mudpit.agents.sac` for the measurement), ``num_envs`` = 32 and ``rollout_steps`` = 16 as SAC,
-``learning_starts`` = 5,000 (CleanRL's), Adam without gradient clipping as SAC.
+same replay ratio as SAC's default; one DDPG update, batch 128 through one critic and a deterministic
+actor, is ~0.6 GFLOP, a third of SAC's, see :mod:`mudpit.agents.sac`), ``num_envs`` = 32 and
+``rollout_steps`` = 16 as SAC, ``learning_starts`` = 5,000 (CleanRL's), Adam without gradient
+clipping as SAC.
 """
 
 from __future__ import annotations

@@ -31,12 +31,12 @@ rewrite, in the shape of :mod:`mudpit.agents.tampo`.
 
 * ``update_to_data``, gradient updates per environment transition. The original SAC does one update
   of batch 256 per environment step. One such update of the twin 400-300-200-100 critics and the actor
-  is ~1.9 GFLOP, and this CPU does 20-35 of them per second (measured: ``mudpit bench --train --algo
-  sac``), so over the ~2 M environment steps of 10,000 episodes a ratio of 1 would take ~20 hours.
-  The default 1/64 (8 updates per 512 transitions) uses each transition in 256/64 = 4 minibatch
-  samples on average, the same replay ratio as DDPG's default (1/32 at batch 128), and keeps the
-  updates at about three quarters of the training time. Training at twice the ratio on a subset
-  reaches the same success rate (README, Training section), so the baseline is not handicapped by it.
+  is ~1.9 GFLOP, and this 2-core CPU does 20-35 of them per second (timed on the update alone), so over
+  the 2.56 M environment steps of the 10,000-episode budget a ratio of 1 would take about a day. The
+  default 1/64 (8 updates per 512 transitions) uses each transition in 256/64 = 4 minibatch samples on
+  average, the same replay ratio as DDPG's default (1/32 at batch 128).
+  ``benchmarks/offpolicy_update_ratio.py`` trains at r and 2r on a subset for the same steps, to show
+  whether the ratio handicaps the baseline.
 * ``num_envs`` = 32 and ``rollout_steps`` = 16: 512 transitions, then the updates, per iteration; few
   enough environments that the policy changes every 512 transitions, enough to keep the vmapped
   simulator efficient.
