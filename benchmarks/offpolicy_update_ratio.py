@@ -40,6 +40,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--subset", type=int, default=16)
     ap.add_argument("--out", default="runs/update-ratio")
+    ap.add_argument("--multipliers", default="1,2", help="ratios to run, as multiples of the default r")
     args = ap.parse_args()
 
     ids = subset_ids(args.subset)
@@ -54,7 +55,7 @@ def main() -> None:
 
     base = make_algorithm(args.algo, env).config.update_to_data
     rows = []
-    for ratio in (base, 2 * base):
+    for ratio in [base * float(m) for m in args.multipliers.split(",")]:
         algo = make_algorithm(args.algo, env, update_to_data=ratio)
         out = Path(args.out) / f"{args.algo}-utd{ratio:.5f}"
         result = train(algo, params, seeds, args.episodes, out, chunk_iterations=16, show_progress=False)

@@ -120,6 +120,12 @@ def test_one_update_reduces_td_error_raises_q_and_moves_both_targets(algo, state
             np.testing.assert_allclose(t, (1 - tau) * t0 + tau * o, rtol=1e-6, atol=1e-7)
 
 
+def test_evaluation_policy_is_the_noise_free_actor(algo, state):
+    obs = state.loop.obs[0]
+    action, _ = algo.policy.act(algo.policy_params(state), (), obs, jax.random.key(0))
+    np.testing.assert_array_equal(action, algo.actor.apply(state.actor_params, obs))
+
+
 def test_iteration_explores_with_ou_noise_inside_the_action_box(algo, state, env_params):
     c = algo.config
     ts, log = algo.iteration(state, env_params)

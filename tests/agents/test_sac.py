@@ -155,6 +155,15 @@ def test_one_update_reduces_the_td_error_and_moves_the_targets_by_polyak(algo, s
     assert float(new.log_alpha) != float(ts.log_alpha)
 
 
+def test_evaluation_policy_is_the_squashed_mean(algo, state):
+    obs = state.loop.obs[0]
+    action, _ = algo.policy.act(algo.policy_params(state), (), obs, jax.random.key(0))
+    _, mean, _ = algo.actor.apply(state.actor_params, obs)
+    np.testing.assert_allclose(action, jnp.tanh(mean), rtol=1e-6)
+    again, _ = algo.policy.act(algo.policy_params(state), (), obs, jax.random.key(1))
+    np.testing.assert_array_equal(action, again)  # deterministic: no sampling in evaluation
+
+
 def test_iteration_collects_uniform_actions_then_learns(algo, state, env_params):
     c = algo.config
     ts1, log1 = algo.iteration(state, env_params)
