@@ -35,8 +35,9 @@ rewrite, in the shape of :mod:`mudpit.agents.tampo`.
   the 2.56 M environment steps of the 10,000-episode budget a ratio of 1 would take about a day. The
   default 1/64 (8 updates per 512 transitions) uses each transition in 256/64 = 4 minibatch samples on
   average, the same replay ratio as DDPG's default (1/32 at batch 128).
-  ``benchmarks/offpolicy_update_ratio.py`` trains at r and 2r on a subset for the same steps, to show
-  whether the ratio handicaps the baseline.
+  ``benchmarks/offpolicy_update_ratio.py`` trains at r and 2r on a 16-scenario subset for the same
+  76,800 steps per seed: late training success 100.0 % at r and 99.9 % at 2r (two seeds each), so
+  twice the updates buy nothing measurable there.
 * ``num_envs`` = 32 and ``rollout_steps`` = 16: 512 transitions, then the updates, per iteration; few
   enough environments that the policy changes every 512 transitions, enough to keep the vmapped
   simulator efficient.
