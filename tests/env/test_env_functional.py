@@ -47,7 +47,7 @@ def test_is_a_gymnax_environment_with_box_spaces(env, params):
 
 
 def test_reset_is_the_settled_spec_start(params, jreset):
-    """SPEC 4: drum centre over the pit-bottom centre, heading +y, at rest, settled; t = 0."""
+    """docs/design.md §4: drum centre over the pit-bottom centre, heading +y, at rest, settled; t = 0."""
     for i, sid in enumerate(SCENARIOS):
         obs, state = jreset(params, i, 0)
         s = state.sensors

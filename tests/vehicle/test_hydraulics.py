@@ -15,7 +15,7 @@ def test_cylinder_torque_equals_virtual_work_of_the_line_pressures(delta_deg):
     d = np.radians(delta_deg)
     p_a, p_b = 7.0e6, 13.0e6
     eps = 1e-5
-    with jax.enable_x64(True):  # float64 for the finite difference (SPEC: float64 possible for validation)
+    with jax.enable_x64(True):  # float64 for the finite difference (docs/design.md §1)
 
         def volumes(x):
             ll, lr, _, _ = h.cylinder_geometry(SP, jnp.float64(x))

@@ -1,4 +1,4 @@
-"""SPEC section 3's six validation checks, as tests (the same functions `mudpit validate` runs).
+"""The six validation checks of docs/design.md §3, as tests (the same functions `mudpit validate` runs).
 
 Each test asserts its own threshold on the measured values, so a check whose threshold drifts in the
 code under test still fails here."""

@@ -1,4 +1,4 @@
-"""Agents layer (Section 3.2; SPEC 5): the policy interface and the reference controllers."""
+"""Agents layer (Section 3.2; docs/design.md §5): the policy interface and the reference controllers."""
 
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.agents.policy import Policy, RandomPolicy

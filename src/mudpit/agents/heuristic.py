@@ -1,4 +1,4 @@
-"""The recovery heuristic: what a site engineer would program (SPEC 5, reference controller).
+"""The recovery heuristic: what a site engineer would program (docs/design.md §5, reference controller).
 
 Three rules:
 

@@ -1,9 +1,10 @@
-"""The simulator's validation checks (SPEC section 3, checks 1-6) and the straight-climb outcome map.
+"""The simulator's validation checks (docs/design.md §3, checks 1-6) and the straight-climb outcome map.
 
 The paper's measured data are not public, so each check compares the simulator with physics nobody here
 wrote: a moment balance, articulated-vehicle kinematics, traction theory on an incline, rest and
-robustness, and the SPEC's rigid-ground pit climbs. Each check returns :class:`CheckResult` with the
-measured value, the threshold and pass/fail; ``mudpit validate`` prints them and writes the figures.
+robustness, and the rigid-ground pit climbs of docs/design.md §3. Each check returns
+:class:`CheckResult` with the measured value, the threshold and pass/fail; ``mudpit validate`` prints
+them and writes the figures.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Spatially varying adhesion field mu(x, y) (Section 2.2.2, "Physical properties"; SPEC section 2).
+"""Spatially varying adhesion field mu(x, y) (Section 2.2.2, "Physical properties"; docs/design.md §2).
 
 mu(x, y) = mu_base + gradient(x, y) + noise(x, y):
 
@@ -36,14 +36,14 @@ from mudpit.terrain.pit import PitShape
 
 @dataclass(frozen=True)
 class AdhesionConfig:
-    """How the adhesion field is built. Defaults are SPEC section 2's."""
+    """How the adhesion field is built. Defaults are docs/design.md §2's."""
 
     gradient_amplitude: float = 0.015  # A_grad, adhesion units
     noise_amplitude: float = 0.015  # A_noise, adhesion units
     # Perlin lattice frequency (1/m). 0.4 /m puts lattice nodes 2.5 m apart: patches about the drum's
     # 2.13 m width, several per pit (Fig. 5b shows a handful of blobs across a pit).
     noise_frequency_per_m: float = 0.4
-    cell_m: float = 0.1  # raster cell edge (SPEC: about 0.1 m)
+    cell_m: float = 0.1  # raster cell edge (about 0.1 m: docs/design.md §2)
     # Raster reach beyond the rim: wheelbase 3.18 m + half the 2.575 m overall rear width, rounded up, so
     # every contact of a machine whose drum is still inside the pit lies on the raster.
     margin_m: float = 4.5

@@ -1,4 +1,4 @@
-"""Geometric no-interference boundary, Eq. (5) and Fig. 6 (SPEC section 2).
+"""Geometric no-interference boundary, Eq. (5) and Fig. 6 (docs/design.md §2).
 
 The paper prints Eq. (5) garbled; read literally it is d_max = b_m^2 / (4.066 b_m - 3.42), which is not
 even monotone in b_m. We compute the boundary from the machine itself instead: the roller climbs the

@@ -1,4 +1,4 @@
-"""Parametric mud-pit surface, Eqs. (1)-(4) of the paper (SPEC section 2).
+"""Parametric mud-pit surface, Eqs. (1)-(4) of the paper (docs/design.md §2).
 
 World frame: x along the long semi-axis ``a_m``, y along the short semi-axis ``b_m``, z up, pit-bottom
 centre at the origin. The paper's polar convention is (x, y) = (r_s sin phi_s, r_s cos phi_s), so
@@ -47,7 +47,7 @@ class PitShape:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class InclinedPlane:
-    """A uniform plane z = grade_x x + grade_y y (validation: traction-limited grade, SPEC check 4)."""
+    """A uniform plane z = grade_x x + grade_y y (validation check 4 of docs/design.md §3)."""
 
     grade_x: jax.Array | float = 0.0
     grade_y: jax.Array | float = 0.0
@@ -154,7 +154,7 @@ def long_semi_axis(depth_m, mu_base, b_m, kappa_a: float = 1.0):
     """a_m from the traction-feasibility boundary, Eq. (4).
 
     Along the long axis h_max(+-pi/2) = mu^2 a_m^2 / (4 d) (Eq. 4); requiring h_max >= d gives
-    a_m >= 2 d / mu. The paper never prints a_m, so (SPEC section 2) a_m = max(b_m, kappa_a 2 d / mu_base),
+    a_m >= 2 d / mu. The paper never prints a_m, so (docs/design.md §2) a_m = max(b_m, kappa_a 2 d / mu_base),
     with kappa_a >= 1 the margin over the boundary. NumPy float64 (scenario construction, not traced).
     """
     if not kappa_a >= 1.0:

@@ -1,4 +1,4 @@
-"""The paper's scenario sets (Sections 2.2.2 and 4.1; SPEC section 2) and the scenario bank.
+"""The paper's scenario sets (Sections 2.2.2 and 4.1; docs/design.md §2) and the scenario bank.
 
 * Omega = S_mu x S_bm x S_d (8 x 9 x 12 = 864); train = the 768 with b_m != 3 m, interpolation test =
   the 96 with b_m = 3 m;

@@ -1,4 +1,4 @@
-"""Vehicle layer: the articulated roller as a pure, jittable, vmappable JAX simulator (SPEC section 3)."""
+"""Vehicle layer: the articulated roller as a pure, jittable, vmappable JAX simulator (docs/design.md §3)."""
 
 from mudpit.vehicle.model import Command, Sensors, Terrain, VehicleState, init_state, settle, step
 from mudpit.vehicle.params import VehicleParams

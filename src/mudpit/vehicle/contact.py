@@ -1,4 +1,4 @@
-"""Wheel-terrain contact (Fig. 4) with wet-clay terramechanics (SPEC section 3, "Mud, not just friction").
+"""Wheel-terrain contact (Fig. 4) with wet-clay terramechanics (docs/design.md §3, \"Why mud\").
 
 Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 

@@ -1,4 +1,4 @@
-"""Hydraulic articulation steering (Fig. 3, Table 2; SPEC section 3).
+"""Hydraulic articulation steering (Fig. 3, Table 2; docs/design.md §3).
 
 Pressure source (20 MPa) -> 4/3 proportional valve (spool with first-order lag, orifice flow
 Q = Cd A(x) sqrt(2 dp / rho)) -> two lines A and B -> two double-acting cylinders, cross-connected

@@ -245,7 +245,7 @@ class VehicleParams:
     # Articulation/oscillation joint height (m). Not in the paper: the hitch plates sit at about axle
     # height (0.75-0.80 m); the joint's underside is ARTICULATION_GROUND_CLEARANCE_M.
     joint_height_m: float = 0.75
-    drum_slices: int = 8  # SPEC: at least 8 slices across the 2.13 m drum
+    drum_slices: int = 8  # at least 8 slices across the 2.13 m drum (docs/design.md §3)
     tyre_slices: int = 3  # points across each 0.595 m tyre
     # Nominal contact-patch lengths for the area-weighted adhesion (m): sqrt(D z0) at static sinkage.
     drum_patch_length_m: float = 0.38
@@ -259,7 +259,7 @@ class VehicleParams:
 
     def __post_init__(self):
         if self.drum_slices < 8:
-            raise ValueError(f"drum_slices must be >= 8 (SPEC section 3), got {self.drum_slices}")
+            raise ValueError(f"drum_slices must be >= 8 (docs/design.md §3), got {self.drum_slices}")
         if self.tyre_slices < 1:
             raise ValueError(f"tyre_slices must be >= 1, got {self.tyre_slices}")
         if not (0.0 < self.physics_dt_s <= 0.02):
