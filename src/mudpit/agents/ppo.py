@@ -37,6 +37,7 @@ from mudpit.agents.training import (
     ActorPolicy,
     EnvLoop,
     IterationLog,
+    check_config_ranges,
     env_loop_init,
     env_loop_step,
     gae,
@@ -67,18 +68,13 @@ class PPOConfig:
     rollout_steps: int = 64
 
     def __post_init__(self):
-        for name in ("gamma", "gae_lambda", "clip_eps"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"PPOConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ("learning_rate", "max_grad_norm", "sigma_min"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("ent_coef", "vf_coef"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        for name in ("epochs", "minibatch_size", "num_envs", "rollout_steps"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"PPOConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        check_config_ranges(
+            self,
+            unit=("gamma", "gae_lambda", "clip_eps"),
+            positive=("learning_rate", "max_grad_norm", "sigma_min"),
+            nonnegative=("ent_coef", "vf_coef"),
+            counts=("epochs", "minibatch_size", "num_envs", "rollout_steps"),
+        )
         if (self.num_envs * self.rollout_steps) % self.minibatch_size:
             raise ValueError(
                 f"num_envs * rollout_steps = {self.num_envs * self.rollout_steps} is not divisible by "

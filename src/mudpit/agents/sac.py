@@ -66,8 +66,10 @@ from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
     Transition,
+    check_config_ranges,
     env_loop_init,
     env_loop_step,
+    off_policy_updates_per_iteration,
     polyak_update,
 )
 from mudpit.env.functional import EnvParams, MudPitEnv
@@ -95,34 +97,18 @@ class SACConfig:
     learning_starts: int = 5_000  # transitions of uniform random actions before the first update
 
     def __post_init__(self):
-        for name in ("gamma", "tau"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"SACConfig.{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ("actor_lr", "critic_lr", "alpha_lr", "initial_alpha", "update_to_data"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("buffer_size", "batch_size", "num_critics", "num_envs", "rollout_steps"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"SACConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        if not (isinstance(self.learning_starts, int) and self.learning_starts >= 0):
-            raise ValueError(
-                f"SACConfig.learning_starts must be an integer >= 0, got {self.learning_starts!r}"
-            )
-        transitions = self.num_envs * self.rollout_steps
-        if transitions > self.buffer_size:
-            raise ValueError(
-                f"one iteration's {transitions} transitions exceed buffer_size {self.buffer_size}"
-            )
-        updates = transitions * self.update_to_data
-        if abs(updates - round(updates)) > 1e-9 or round(updates) < 1:
-            raise ValueError(
-                f"num_envs * rollout_steps * update_to_data = {updates:g} must be a whole number >= 1 "
-                "of gradient updates per iteration"
-            )
+        check_config_ranges(
+            self,
+            unit=("gamma", "tau"),
+            positive=("actor_lr", "critic_lr", "alpha_lr", "initial_alpha", "update_to_data"),
+            counts=("buffer_size", "batch_size", "num_critics", "num_envs", "rollout_steps"),
+            nonnegative_counts=("learning_starts",),
+        )
+        off_policy_updates_per_iteration(self)
 
     @property
     def updates_per_iteration(self) -> int:
-        return round(self.num_envs * self.rollout_steps * self.update_to_data)
+        return off_policy_updates_per_iteration(self)
 
 
 # ---- the losses, one function each --------------------------------------------------------------------

@@ -75,6 +75,7 @@ from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
     Transition,
+    check_config_ranges,
     env_loop_init,
     env_loop_step,
     gae,
@@ -117,23 +118,17 @@ class TAMPOConfig:
     normalize_advantages: bool = False
 
     def __post_init__(self):
-        for name in ("gamma", "gae_lambda", "critic_lambda", "rho_eta", "tau"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"TAMPOConfig.{name} must be in [0, 1], got {value!r}")
-        for name in ("actor_lr", "critic_lr", "alpha_0", "alpha_min", "max_grad_norm", "sigma_min"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"TAMPOConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("beta_h", "lambda_d", "lambda_eta", "lambda_v"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"TAMPOConfig.{name} must be >= 0 (Eq. 35), got {getattr(self, name)!r}")
+        check_config_ranges(
+            self,
+            unit=("gamma", "gae_lambda", "critic_lambda", "rho_eta", "tau"),
+            positive=("actor_lr", "critic_lr", "alpha_0", "alpha_min", "max_grad_norm", "sigma_min"),
+            nonnegative=("beta_h", "lambda_d", "lambda_eta", "lambda_v"),  # Eq. (35)'s coefficients
+            counts=("num_value_heads", "num_envs", "rollout_steps", "epochs", "minibatches"),
+        )
         if self.fixed_alpha is not None and not self.fixed_alpha > 0.0:
             raise ValueError(f"TAMPOConfig.fixed_alpha must be > 0 or None, got {self.fixed_alpha!r}")
         if not 0.0 < self.bootstrap_p <= 1.0:
             raise ValueError(f"TAMPOConfig.bootstrap_p must be in (0, 1], got {self.bootstrap_p!r}")
-        for name in ("num_value_heads", "num_envs", "rollout_steps", "epochs", "minibatches"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"TAMPOConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if self.num_value_heads < 2 and self.lambda_v > 0.0:
             raise ValueError("sigma_V needs an ensemble: num_value_heads >= 2 when lambda_v > 0")
         if (self.num_envs * self.rollout_steps) % self.minibatches:

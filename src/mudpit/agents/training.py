@@ -175,6 +175,50 @@ def gae(deltas: jax.Array, done: jax.Array, gamma: float, lam: float) -> jax.Arr
     return adv
 
 
+def check_config_ranges(
+    config,
+    *,
+    unit=(),
+    positive=(),
+    nonnegative=(),
+    counts=(),
+    nonnegative_counts=(),
+) -> None:
+    """Refuse a hyperparameter outside its range with a ValueError naming the config, field and value.
+
+    ``unit``: in [0, 1]; ``positive``: > 0; ``nonnegative``: >= 0; ``counts``: integers >= 1;
+    ``nonnegative_counts``: integers >= 0. Every algorithm's config calls it from ``__post_init__``."""
+    cls = type(config).__name__
+    checks = (
+        (unit, lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
+        (positive, lambda v: v > 0.0, "> 0"),
+        (nonnegative, lambda v: v >= 0.0, ">= 0"),
+        (counts, lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+        (nonnegative_counts, lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    )
+    for names, ok, wanted in checks:
+        for name in names:
+            value = getattr(config, name)
+            if not ok(value):
+                raise ValueError(f"{cls}.{name} must be {wanted}, got {value!r}")
+
+
+def off_policy_updates_per_iteration(config) -> int:
+    """Gradient updates per iteration of a replay-based learner (SAC, DDPG): one iteration's
+    ``num_envs * rollout_steps`` transitions times ``update_to_data``, which must be a whole number >= 1,
+    and the iteration must fit in the replay buffer."""
+    transitions = config.num_envs * config.rollout_steps
+    if transitions > config.buffer_size:
+        raise ValueError(f"one iteration's {transitions} transitions exceed buffer_size {config.buffer_size}")
+    updates = transitions * config.update_to_data
+    if abs(updates - round(updates)) > 1e-9 or round(updates) < 1:
+        raise ValueError(
+            f"num_envs * rollout_steps * update_to_data = {updates:g} must be a whole number >= 1 "
+            "of gradient updates per iteration"
+        )
+    return round(updates)
+
+
 def polyak_update(target, online, tau):
     """Eq. (39): psi_tgt <- (1 - tau) psi_tgt + tau psi, leaf by leaf."""
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
