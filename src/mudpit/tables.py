@@ -1,4 +1,5 @@
-"""The paper's Tables 1-3: the roller's published masses, geometry and hydraulics.
+"""The paper's Tables 1-3 (the roller's published masses, geometry and hydraulics) and Tables 7-8 (the
+climb heights its TAMPO reached, which the calibration targets).
 
 Data only, in SI units, with no behaviour, so that every layer (the terrain's interference check as well
 as the vehicle model) reads the same numbers. Longitudinal positions are measured from the central
@@ -94,3 +95,28 @@ STEERING_HYDRAULICS = SteeringHydraulicsTable()
 
 #: Drum centre to rear axle, horizontal, on flat ground: 1.500 m + 1.680 m.
 WHEELBASE_M = DRUM.cg_longitudinal_m + REAR_WHEEL.cg_longitudinal_m
+
+# ---- Tables 7-8 and Section 4.5.2: what the paper's TAMPO reached (the calibration's targets) ----------
+
+#: The depth grid of Tables 7-8 (m), shallow to deep.
+DEPTHS = (0.10, 0.20, 0.30, 0.42, 0.50, 0.60, 0.70, 0.82, 0.90, 1.00)
+#: Tables 7 (b_m 1.8 m) and 8 (b_m 3.3 m): TAMPO's peak climb height (m) per (b_m, mu_base), in the
+#: order of DEPTHS. Where it equals the depth the pit was escaped.
+PAPER_CLIMB_M: dict[tuple[float, float], tuple[float, ...]] = {
+    (1.8, 0.37): (0.100, 0.200, 0.300, 0.420, 0.429, 0.336, 0.334, 0.252, 0.279, 0.258),
+    (1.8, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.579, 0.492, 0.478, 0.405, 0.413),
+    (1.8, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.674, 0.614, 0.603, 0.558),
+    (3.3, 0.37): (0.100, 0.200, 0.300, 0.420, 0.500, 0.542, 0.474, 0.443, 0.387, 0.379),
+    (3.3, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.668, 0.598, 0.569, 0.518),
+    (3.3, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.700, 0.778, 0.706, 0.665),
+}
+#: Deepest escaped depth (m) of b_m 4.8 m, from the text of Section 4.5.2 (mu 0.52 is not given).
+PAPER_BOUNDARY_B48_M = {(4.8, 0.37): 0.70, (4.8, 0.68): 0.82}
+
+
+def paper_boundaries() -> dict[tuple[float, float], float]:
+    """Deepest escaped depth per (b_m, mu_base): Tables 7-8 (climb = depth) and the b_m 4.8 m text."""
+    out = {}
+    for key, climbs in PAPER_CLIMB_M.items():
+        out[key] = max(d for d, h in zip(DEPTHS, climbs, strict=True) if abs(h - d) < 1e-9)
+    return {**out, **PAPER_BOUNDARY_B48_M}

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mudpit.experiments.simulate import constant_commands, rollout, settled, uniform_terrain
-from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M
+from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M, paper_boundaries
 from mudpit.terrain.pit import max_climb_height
 from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, build_bank, get_scenario, scenario_set
 from mudpit.vehicle.geometry import drive_tractive_limits, static_axle_loads
@@ -359,16 +359,7 @@ def check_rigid_climbs_and_sinkage(params: VehicleParams = VehicleParams()) -> C
 # ----- outcome map ----------------------------------------------------------------------------------
 #: The paper's capability boundaries of its best policy (Section 4.5.2): deepest escaped pit per
 #: (b_m, mu_base), m, from Tables 7-8 and, for b_m 4.8 m, the text (which gives no mu 0.52 value).
-PAPER_BOUNDARIES = {
-    (1.8, 0.37): 0.42,
-    (1.8, 0.52): 0.50,
-    (1.8, 0.68): 0.60,
-    (3.3, 0.37): 0.50,
-    (3.3, 0.52): 0.60,
-    (3.3, 0.68): 0.70,
-    (4.8, 0.37): 0.70,
-    (4.8, 0.68): 0.82,
-}
+PAPER_BOUNDARIES = paper_boundaries()
 
 
 def compare_with_paper_boundaries(rows) -> list[dict]:
