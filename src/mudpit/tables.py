@@ -120,3 +120,57 @@ def paper_boundaries() -> dict[tuple[float, float], float]:
     for key, climbs in PAPER_CLIMB_M.items():
         out[key] = max(d for d, h in zip(DEPTHS, climbs, strict=True) if abs(h - d) < 1e-9)
     return {**out, **PAPER_BOUNDARY_B48_M}
+
+
+# ---- Table 6 and Section 4.5.1: what the paper's algorithms scored (the report's comparison) ----------
+
+
+@dataclass(frozen=True)
+class Table6Row:
+    """One row of Table 6: mean and standard deviation over the paper's runs."""
+
+    sr_pct: float  # success rate (%)
+    sr_std: float
+    aet_s: float  # average escape time over successful episodes (s)
+    aet_std: float
+    acr: float  # average cumulative reward (no std printed)
+
+
+#: Table 6 per (algorithm, test set).
+PAPER_TABLE6: dict[tuple[str, str], Table6Row] = {
+    ("TAMPO", "interp"): Table6Row(70.83, 1.74, 14.92, 0.59, 428.76),
+    ("SAC", "interp"): Table6Row(61.46, 3.16, 16.77, 0.82, 346.53),
+    ("PPO", "interp"): Table6Row(54.17, 3.55, 18.46, 1.35, 269.27),
+    ("DDPG", "interp"): Table6Row(43.75, 4.32, 21.37, 1.70, 251.82),
+    ("TAMPO", "extrap"): Table6Row(60.00, 1.86, 17.56, 0.59, 389.15),
+    ("SAC", "extrap"): Table6Row(50.00, 2.53, 20.03, 1.74, 290.73),
+    ("PPO", "extrap"): Table6Row(45.55, 2.81, 22.29, 2.21, 215.48),
+    ("DDPG", "extrap"): Table6Row(37.78, 2.90, 23.29, 2.07, 196.92),
+}
+
+
+@dataclass(frozen=True)
+class TypicalResult:
+    """What one algorithm did in one typical pit of Section 4.5.1 (None: not printed)."""
+
+    escaped: bool
+    escape_time_s: float | None
+    peak_climb_m: float | None
+
+
+#: Section 4.5.1's typical pits (all b_m 3.3 m) per (pit, algorithm). The pits themselves are
+#: ``terrain.scenarios.TYPICAL_SCENARIOS``.
+PAPER_TYPICAL: dict[tuple[str, str], TypicalResult] = {
+    ("easy", "TAMPO"): TypicalResult(True, 17.03, 0.50),
+    ("easy", "DDPG"): TypicalResult(True, 22.89, 0.50),
+    ("easy", "SAC"): TypicalResult(True, None, 0.50),
+    ("easy", "PPO"): TypicalResult(True, None, 0.50),
+    ("medium", "TAMPO"): TypicalResult(True, 18.23, 0.60),
+    ("medium", "SAC"): TypicalResult(True, None, 0.60),
+    ("medium", "PPO"): TypicalResult(False, None, 0.537),
+    ("medium", "DDPG"): TypicalResult(False, None, 0.486),
+    ("hard", "TAMPO"): TypicalResult(False, None, 0.474),
+    ("hard", "SAC"): TypicalResult(False, None, None),
+    ("hard", "PPO"): TypicalResult(False, None, None),
+    ("hard", "DDPG"): TypicalResult(False, None, None),
+}
