@@ -148,6 +148,11 @@ ARC_SAMPLES = 5
 ARC_REFINEMENTS = 4
 
 
+def rotate_on_arc(cos, sin, cos_step, sin_step):
+    """(cos, sin) of a disc angle turned by a step given by its own cosine and sine (angle addition)."""
+    return cos * cos_step - sin * sin_step, sin * cos_step + cos * sin_step
+
+
 def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
     """The point of each thin disc's rim deepest below the ground, and its vertical overlap.
 
@@ -160,9 +165,15 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
     and around the deepest of those ``ARC_REFINEMENTS`` bracket halvings and a parabolic step. Every
     candidate lies on the disc, so the overlap is never overestimated.
 
+    Speed: a rim point is carried as the (cos, sin) of its angle and moved by angle addition with the
+    trace-time constants of each halving, so nothing in the search calls a trigonometric function. The
+    halvings run as a ``lax.scan``: unrolled, XLA fuses the dependent chain into one loop body that
+    recomputes each level's inputs for every use, and the search cost about twice as much.
+
     centre, axle: (3, E); radius: (E,). Returns (point (3, E), vertical overlap (E,), ground gradient
     (2, E) at the point).
     """
+    dtype = centre.dtype
     up = jnp.zeros_like(axle).at[2].set(1.0)
     down = -unit3(up - dot3(up, axle) * axle)  # straight down within the disc plane
     forward = cross3(axle, -down)
@@ -172,33 +183,52 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
         z, g = surface.height_and_gradient(jnp.stack([point[0], point[1]], axis=-1))
         return z - point[2], jnp.moveaxis(g, -1, 0)
 
-    def on_arc(angle):
-        """Rim points at ``angle`` (K, E) from straight down (+ forward): (3, K, E)."""
-        return centre[:, None] + radius * (jnp.cos(angle) * down[:, None] + jnp.sin(angle) * forward[:, None])
-
-    def overlap_at(angle):
-        return measure(on_arc(angle))[0]
+    def on_arc(cos, sin):
+        """Rim points at the angles (K, E) from straight down (+ forward) given as cos, sin: (3, K, E)."""
+        return centre[:, None] + radius * (cos * down[:, None] + sin * forward[:, None])
 
     _, g_centre = measure(centre)
     n_centre = jnp.stack([-g_centre[0], -g_centre[1], jnp.ones_like(radius)])
     p_normal = centre - radius * unit3(n_centre - dot3(n_centre, axle) * axle)
 
-    angles = jnp.linspace(-ARC_HALF_SPAN_RAD, ARC_HALF_SPAN_RAD, ARC_SAMPLES, dtype=centre.dtype)
-    samples = overlap_at(angles[:, None])
-    angle = angles[jnp.argmax(samples, axis=0)]
-    best = jnp.max(samples, axis=0)
-    h = 2.0 * ARC_HALF_SPAN_RAD / (ARC_SAMPLES - 1)
-    for _ in range(ARC_REFINEMENTS):
-        h = 0.5 * h
-        lo_hi = overlap_at(jnp.stack([angle - h, angle + h]))
+    angles = np.linspace(-ARC_HALF_SPAN_RAD, ARC_HALF_SPAN_RAD, ARC_SAMPLES)
+    sample_cos, sample_sin = jnp.asarray(np.cos(angles), dtype), jnp.asarray(np.sin(angles), dtype)
+    samples = measure(on_arc(sample_cos[:, None], sample_sin[:, None]))[0]
+    deepest = jnp.argmax(samples, axis=0)
+    half_steps = 2.0 * ARC_HALF_SPAN_RAD / (ARC_SAMPLES - 1) / 2.0 ** np.arange(1, ARC_REFINEMENTS + 1)
+
+    def halve(carry, cos_sin_step):
+        """One bracket halving: measure both neighbours at +-h and move to the deeper of the three."""
+        cos, sin, best, *_ = carry
+        cos_h, sin_h = cos_sin_step[0], cos_sin_step[1]
+        cos_lo, sin_lo = rotate_on_arc(cos, sin, cos_h, -sin_h)
+        cos_hi, sin_hi = rotate_on_arc(cos, sin, cos_h, sin_h)
+        lo_hi = measure(on_arc(jnp.stack([cos_lo, cos_hi]), jnp.stack([sin_lo, sin_hi])))[0]
         lo, hi = lo_hi[0], lo_hi[1]
-        curvature = lo - 2.0 * best + hi  # of the last bracket, for the parabolic step
-        centre_of_bracket = angle
-        angle = jnp.where((lo > best) & (lo >= hi), angle - h, jnp.where(hi > best, angle + h, angle))
-        best = jnp.maximum(best, jnp.maximum(lo, hi))
+        to_lo = (lo > best) & (lo >= hi)
+        to_hi = ~to_lo & (hi > best)
+        moved = (
+            jnp.where(to_lo, cos_lo, jnp.where(to_hi, cos_hi, cos)),
+            jnp.where(to_lo, sin_lo, jnp.where(to_hi, sin_hi, sin)),
+            jnp.maximum(best, jnp.maximum(lo, hi)),
+        )
+        # the last bracket (its centre and ends), for the parabolic step
+        return (*moved, cos, sin, lo, hi, lo - 2.0 * best + hi), None
+
+    steps = jnp.asarray(np.stack([np.cos(half_steps), np.sin(half_steps)], axis=1), dtype)
+    zero = jnp.zeros_like(radius)
+    start = (sample_cos[deepest], sample_sin[deepest], jnp.max(samples, axis=0), zero, zero, zero, zero, zero)
+    (cos, sin, _, cos_c, sin_c, lo, hi, curvature), _ = jax.lax.scan(halve, start, steps)
+    h = float(half_steps[-1])
     step = jnp.where(curvature < 0.0, 0.5 * h * (lo - hi) / jnp.minimum(curvature, -1e-12), 0.0)
-    vertex = centre_of_bracket + jnp.clip(step, -h, h)
-    candidates = jnp.stack([p_normal, on_arc(angle[None])[:, 0], on_arc(vertex[None])[:, 0]], axis=1)
+    step = jnp.clip(step, -h, h)
+    # |step| <= 2 deg: cos and sin of it by their Taylor series to 1e-10
+    step_sq = step * step
+    cos_v, sin_v = rotate_on_arc(
+        cos_c, sin_c, 1.0 - step_sq * (0.5 - step_sq / 24.0), step * (1.0 - step_sq / 6.0)
+    )
+    arc = on_arc(jnp.stack([cos, cos_v]), jnp.stack([sin, sin_v]))
+    candidates = jnp.concatenate([p_normal[:, None], arc], axis=1)
     overlap, grad = measure(candidates)  # (3 candidates, E), (2, 3, E)
     chosen = jnp.arange(3)[:, None] == jnp.argmax(overlap, axis=0)  # (3, E) one-hot
 
