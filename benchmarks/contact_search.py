@@ -8,7 +8,9 @@ python benchmarks/contact_search.py [--baseline REV] [--rounds 3] [--bench]
    against the baseline's search on the same discs.
 2. The rim sweeps of tests/vehicle/test_contact.py (a drum slice at 2 cm true overlap across the rim):
    the largest contact-depth difference between the two searches.
-3. With ``--bench``: ``mudpit bench --envs 1024`` of both trees (the baseline exported with ``git
+3. With ``--climbs SET ...``: the straight full-speed climbs of ``mudpit validate`` (short axis) over each
+   set with either search: success rate, outcome flips, largest climb-height difference.
+4. With ``--bench``: ``mudpit bench --envs 1024`` of both trees (the baseline exported with ``git
    archive``) in alternating subprocesses, control steps/s.
 
 The two are measured alternately, ``--rounds`` times each, so that a shared machine's load falls on both.
@@ -103,6 +105,30 @@ def rim_sweep_difference(old, new) -> dict:
     return out
 
 
+def straight_climb_difference(old, new, set_name: str) -> dict:
+    """The straight short-axis climbs of a scenario set with each search (patched into the contact model)."""
+    from mudpit.experiments.validation import straight_climbs
+
+    rows = {}
+    for name, search in (("baseline", old), ("this tree", new)):
+        contact.deepest_disc_point = search
+        try:
+            rows[name] = straight_climbs(VehicleParams(), scenario_set(set_name))
+        finally:
+            contact.deepest_disc_point = new
+    a, b = rows["baseline"], rows["this tree"]
+    return {
+        "set": set_name,
+        "scenarios": len(a),
+        "success_rate_baseline": round(float(np.mean([r["escaped"] for r in a])), 4),
+        "success_rate_this_tree": round(float(np.mean([r["escaped"] for r in b])), 4),
+        "outcome_flips": int(sum(x["escaped"] != y["escaped"] for x, y in zip(a, b, strict=True))),
+        "max_abs_climb_diff_m": float(
+            max(abs(x["max_climb_m"] - y["max_climb_m"]) for x, y in zip(a, b, strict=True))
+        ),
+    }
+
+
 def bench_subprocess(src: Path, envs: int) -> float:
     env = dict(os.environ, PYTHONPATH=str(src))
     run = subprocess.run(
@@ -120,6 +146,7 @@ def main() -> None:
     parser.add_argument("--baseline", default="main", help="git revision to compare against")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--machines", type=int, default=512)
+    parser.add_argument("--climbs", nargs="*", default=[], help="scenario sets for the straight climbs")
     parser.add_argument("--bench", action="store_true", help="also run `mudpit bench --envs 1024` of both")
     args = parser.parse_args()
 
@@ -148,6 +175,9 @@ def main() -> None:
         f"max |overlap difference| over the random discs {np.max(np.abs(overlap_new - overlap_old)):.2e} m"
     )
     print("rim sweeps (2 cm true overlap):", json.dumps(rim_sweep_difference(old, new), indent=1))
+
+    for set_name in args.climbs:
+        print("straight climbs:", json.dumps(straight_climb_difference(old, new, set_name)), flush=True)
 
     if args.bench:
         with tempfile.TemporaryDirectory() as tmp:
