@@ -69,6 +69,8 @@ FILTER_FORMS = ("textbook", "printed")
 TIMEOUT_MODES = ("terminate", "truncate")
 #: What an early failure is charged (see the module docstring).
 FAILURE_CHARGES = ("forfeit", "eq26")
+#: Where the machine starts in its pit (see :mod:`mudpit.env.params`).
+START_POSES = ("drum-over-centre", "cg-over-centre")
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,10 @@ class EnvConfig:
 
     # ---- episode set-up and termination -----------------------------------------------------------------
     heading_noise_rad: float = 0.0  # std of the initial heading noise; 0 for test sets (deterministic)
+    # The paper never says where in the pit the machine starts. "drum-over-centre": the drum centre over
+    # the pit-bottom centre (the rear wheels then stand on the back wall); "cg-over-centre": the whole
+    # machine's centre of mass over it (drum about a metre further up the front wall).
+    start_pose: str = "drum-over-centre"
     # Roll or pitch of either frame beyond 30 deg ends the episode as a failure. The static tip-over
     # angle from Tables 1/3 is about atan(0.99 m half-track / 0.85 m CG height) = 49 deg; 30 deg keeps a
     # margin for dynamics, and it is far above what the pits ask (the 3.18 m wheelbase bridges the
@@ -203,6 +209,7 @@ class EnvConfig:
             ("filter_form", FILTER_FORMS),
             ("timeout", TIMEOUT_MODES),
             ("failure_charge", FAILURE_CHARGES),
+            ("start_pose", START_POSES),
         ):
             value = getattr(self, name)
             if value not in choices:

@@ -4,14 +4,21 @@
 every reset and step as an explicit argument: the adhesion bank of the training set is ~120 MB, and as
 an argument it is shared by all vmapped environments instead of being baked into the compiled program.
 
-Reset is an index: the settled start of every scenario (drum centre over the pit-bottom centre, the
-joint and rear frame behind it on the -y side, heading +y up the steepest wall as in the paper's field
-case, at rest) is computed once, vmapped, when the params are built. With training heading noise
+Reset is an index: the settled start of every scenario (heading +y up the steepest wall as in the paper's
+field case, the joint and rear frame behind the drum on the -y side, at rest) is computed once, vmapped,
+when the params are built. Where along that line the machine stands the paper never states;
+``EnvConfig.start_pose`` chooses: the drum centre over the pit-bottom centre (the default), or the whole
+machine's centre of mass over it, which moves the drum about a metre up the front wall and brings the
+rear wheels down off the back wall. With training heading noise
 (``EnvConfig.heading_noise_rad`` = sigma > 0) each scenario is settled at ``heading_samples`` headings
 pi/2 + sigma z_k, z_k the normal quantiles at (k + 1/2) / K, and a reset draws one of them uniformly: a
 stratified stand-in for Gaussian noise that keeps reset free. (A re-settle at reset would cost several
 simulator steps, and gymnax's auto-reset evaluates the reset branch at *every* step.) Test sets use no
 heading noise, so their episodes are deterministic.
+
+The calibration knobs are data here too: ``EnvParams.tuning`` (:class:`~mudpit.vehicle.tuning.VehicleTuning`,
+built from ``vehicle`` by :func:`make_params`) is what every step uses, and :func:`retune` swaps it and
+re-settles the starts with the same compiled programs, so a calibration trial compiles nothing.
 """
 
 from __future__ import annotations
@@ -28,8 +35,10 @@ import numpy as np
 from mudpit.env.config import EnvConfig
 from mudpit.env.observation import ObservationBounds, scenario_observation_bounds
 from mudpit.terrain.scenarios import Scenario, ScenarioBank, build_bank, get_scenario, scenario_set
+from mudpit.vehicle.geometry import vehicle_geometry
 from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, init_state, step
 from mudpit.vehicle.params import VehicleParams
+from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
 
 #: Headings settled per scenario when heading noise is on (K above); one when it is off.
 HEADING_SAMPLES = 8
@@ -40,17 +49,19 @@ SETTLE_SECONDS = 3.0
 
 @functools.partial(
     jax.tree_util.register_dataclass,
-    data_fields=["bank", "start_state", "start_sensors"],
+    data_fields=["bank", "start_state", "start_sensors", "tuning"],
     meta_fields=["config", "vehicle", "bounds"],
 )
 @dataclass(frozen=True)
 class EnvParams:
     """Everything an episode needs besides its state: the scenario bank, the settled starts and the
-    (static) coefficients. Build with :func:`make_params`."""
+    (static) coefficients. Build with :func:`make_params`; :func:`retune` changes the knobs."""
 
     bank: ScenarioBank
     start_state: VehicleState  # leaves (n_scenarios, n_headings, ...)
     start_sensors: Sensors  # the sensor record of each settled start, same leading axes
+    # The calibration knobs every step uses; they override those fields of ``vehicle``.
+    tuning: VehicleTuning
     config: EnvConfig
     vehicle: VehicleParams
     bounds: ObservationBounds
@@ -83,16 +94,29 @@ def heading_offsets(sigma_rad: float, samples: int) -> np.ndarray:
     return sigma_rad * np.array([normal.inv_cdf((k + 0.5) / samples) for k in range(samples)])
 
 
+def drum_lead_m(config: EnvConfig, vehicle: VehicleParams) -> float:
+    """How far ahead of the pit-bottom centre the drum centre starts, along the heading (m)."""
+    if config.start_pose == "cg-over-centre":
+        return vehicle_geometry(vehicle).drum_ahead_of_cg_m
+    return 0.0
+
+
 @functools.partial(jax.jit, static_argnames=("vehicle",))
-def _settled_starts(bank: ScenarioBank, headings: jax.Array, vehicle: VehicleParams):
-    """(start state, sensors) of every scenario x heading, leaves (n, K, ...)."""
+def _settled_starts(
+    bank: ScenarioBank, headings: jax.Array, vehicle: VehicleParams, tuning: VehicleTuning, lead_m
+):
+    """(start state, sensors) of every scenario x heading, leaves (n, K, ...); the drum ``lead_m`` ahead
+    of the pit-bottom centre. Knobs and pose are data: one compiled program settles them all."""
 
     def one(index, heading):
         terrain = bank_terrain(bank, index)
-        s = init_state(terrain, vehicle, heading_rad=heading, settle_seconds=SETTLE_SECONDS)
+        drum_xy = lead_m * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
+        s = init_state(
+            terrain, vehicle, drum_xy, heading_rad=heading, settle_seconds=SETTLE_SECONDS, tuning=tuning
+        )
         # One zero-command step more gives the sensor record of the settled machine, i.e. the
         # observation at reset; the clock is set back so that an episode starts at t = 0.
-        s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle)
+        s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle, tuning)
         return dataclasses.replace(s, time=jnp.zeros_like(s.time)), sensors
 
     per_heading = jax.vmap(one, in_axes=(None, 0))
@@ -139,14 +163,43 @@ def make_params(
     bank = build_bank(scenarios)
     offsets = heading_offsets(config.heading_noise_rad, heading_samples)
     headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
-    start_state, start_sensors = _settled_starts(bank, headings, vehicle)
+    tuning = vehicle_tuning(vehicle)
+    start_state, start_sensors = _settled_starts(
+        bank, headings, vehicle, tuning, jnp.float32(drum_lead_m(config, vehicle))
+    )
     return EnvParams(
         bank=bank,
         start_state=start_state,
         start_sensors=start_sensors,
+        tuning=tuning,
         config=config,
         vehicle=vehicle,
         bounds=scenario_observation_bounds(config, vehicle=vehicle),
+    )
+
+
+def retune(env_params: EnvParams, tuning: VehicleTuning) -> EnvParams:
+    """``env_params`` with other knob values, its starts settled again under them.
+
+    Only data changes, so the settle and every program that steps these params run without compiling
+    again. Build ``tuning`` with :func:`~mudpit.vehicle.tuning.vehicle_tuning` from a validated
+    :class:`~mudpit.vehicle.params.VehicleParams` so that its values are checked against their ranges.
+    """
+    if not isinstance(tuning, VehicleTuning):
+        raise ValueError(f"tuning must be a VehicleTuning, got {type(tuning).__name__}")
+    for name, value in vars(tuning).items():
+        if jnp.shape(value) != ():
+            raise ValueError(
+                f"VehicleTuning.{name} must be a scalar for one world, got shape {jnp.shape(value)}"
+            )
+    cfg, vehicle = env_params.config, env_params.vehicle
+    offsets = heading_offsets(cfg.heading_noise_rad, env_params.n_headings)
+    headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
+    start_state, start_sensors = _settled_starts(
+        env_params.bank, headings, vehicle, tuning, jnp.float32(drum_lead_m(cfg, vehicle))
+    )
+    return dataclasses.replace(
+        env_params, start_state=start_state, start_sensors=start_sensors, tuning=tuning
     )
 
 

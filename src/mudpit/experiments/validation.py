@@ -21,9 +21,10 @@ from mudpit.experiments.simulate import constant_commands, rollout, settled, uni
 from mudpit.tables import DRUM, FRONT_FRAME, REAR_FRAME, REAR_WHEEL, WHEELBASE_M, paper_boundaries
 from mudpit.terrain.pit import max_climb_height
 from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, build_bank, get_scenario, scenario_set
-from mudpit.vehicle.geometry import drive_tractive_limits, static_axle_loads
+from mudpit.vehicle.geometry import static_axle_loads
 from mudpit.vehicle.model import Command, bank_terrain, init_state, step
 from mudpit.vehicle.params import G, VehicleParams
+from mudpit.vehicle.tuning import drive_tractive_limits
 
 L_F = DRUM.cg_longitudinal_m  # joint to drum centre
 L_R = REAR_WHEEL.cg_longitudinal_m  # joint to rear axle

@@ -33,6 +33,7 @@ import numpy as np
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle.geometry import ContactLayout, VehicleGeometry
 from mudpit.vehicle.params import G, VehicleParams
+from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
 
 
 def static_power(z, exponent: float):
@@ -63,14 +64,12 @@ def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width
     return coeff * moduli_scale * static_power(z, s.n + 0.5)
 
 
-def soil_moduli_scale(params: VehicleParams, mu):
-    """Factor on the Bekker moduli under each slice: ``soil.moduli_scale`` times the wetness link
-    (mu / mu_reference)^mu_softening_exponent (1 with the link off, the default)."""
-    s = params.soil
-    if s.mu_softening_exponent == 0.0:
-        return jnp.full_like(mu, s.moduli_scale)
-    ratio = jnp.maximum(mu, 1e-3) / s.mu_reference
-    return s.moduli_scale * ratio**s.mu_softening_exponent
+def soil_moduli_scale(params: VehicleParams, tuning: VehicleTuning, mu):
+    """Factor on the Bekker moduli under each slice: ``moduli_scale`` times the wetness link
+    (mu / mu_reference)^mu_softening_exponent, which is exactly 1 at the exponent 0 (the link off, the
+    default). Traced arithmetic, so one compiled step serves every knob value."""
+    ratio = jnp.maximum(mu, 1e-3) / params.soil.mu_reference
+    return tuning.moduli_scale * ratio**tuning.mu_softening_exponent
 
 
 def compaction_resistance(params: VehicleParams, normal_force, total_sinkage, radius):
@@ -219,6 +218,7 @@ def contact_forces(
     spin: jax.Array,
     mu: jax.Array,
     dig: jax.Array,
+    tuning: VehicleTuning | None = None,
 ) -> ContactOutput:
     """Forces of every slice.
 
@@ -228,7 +228,7 @@ def contact_forces(
     centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
     and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
     positive); mu: mu_eff per slice; dig: rut depth under each slice (m). ``geometry`` is
-    ``vehicle_geometry(params)``.
+    ``vehicle_geometry(params)``; ``tuning`` the soil knobs (default: those of ``params``).
     """
     layout = geometry.layout
     radius = jnp.asarray(layout.radius, centre.dtype)
@@ -247,7 +247,7 @@ def contact_forces(
     static = layout.static_load
     if params.mud:
         soil_sink = depth - dig
-        scale = soil_moduli_scale(params, mu)
+        scale = soil_moduli_scale(params, vehicle_tuning(params) if tuning is None else tuning, mu)
         f_elastic = bekker_normal_force(
             params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius, scale
         )

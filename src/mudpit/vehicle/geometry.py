@@ -1,9 +1,10 @@
 """The machine's static geometry, derived once from :class:`VehicleParams` (like Brax's ``sys``).
 
 Everything here is NumPy, fixed for a parameter set and computed at trace time: body masses and inertias,
-where the joint, the drum and every contact slice sit relative to the body CGs, static axle loads, drive
-limits and wheel radii. :func:`vehicle_geometry` caches it per (hashable) parameter set; the step derives
-it once and hands it to the contact model, the drives and the sensors.
+where the joint, the drum and every contact slice sit relative to the body CGs, static axle loads and
+wheel radii. :func:`vehicle_geometry` caches it per (hashable) parameter set; the step derives it once and
+hands it to the contact model, the drives and the sensors. The drive limits are not here: they follow the
+calibration knobs, which the step takes as data (:mod:`mudpit.vehicle.tuning`).
 """
 
 from __future__ import annotations
@@ -55,8 +56,7 @@ class VehicleGeometry:
     joint_to_rear_axle_m: float  # L_r
     half_track_m: float
     static_axle_loads_n: tuple[float, float]  # drum, rear axle
-    drive_torque_limit_nm: np.ndarray  # (3,) drum, rear left, rear right
-    drive_gain_nms: np.ndarray  # (3,) speed-loop gains, N m s/rad
+    drum_ahead_of_cg_m: float  # drum centre ahead of the whole machine's CG, straight (m)
     spin_inertia: np.ndarray  # (3,) kg m^2
 
     @property
@@ -72,17 +72,6 @@ def static_axle_loads(params: VehicleParams) -> tuple[float, float]:
     wheelbase = params.drum_centre[0] - x_rear
     front = G * (mf * (cf[0] - x_rear) + mr * (cr[0] - x_rear)) / wheelbase
     return float(front), float(G * (mf + mr) - front)
-
-
-def drive_tractive_limits(params: VehicleParams) -> tuple[float, float]:
-    """Torque-limited tractive effort at the ground (N) of the drum drive and of the rear axle (both
-    wheels): tractive_fraction x weight, split by ``drive.drum_torque_share`` (None: in proportion to the
-    static axle loads)."""
-    front, rear = static_axle_loads(params)
-    dp = params.drive
-    total = dp.tractive_fraction * (front + rear)
-    share = front / (front + rear) if dp.drum_torque_share is None else dp.drum_torque_share
-    return share * total, (1.0 - share) * total
 
 
 def contact_layout(params: VehicleParams) -> ContactLayout:
@@ -116,9 +105,8 @@ def vehicle_geometry(params: VehicleParams) -> VehicleGeometry:
         front_rows[:, None], layout.centre_joint - front.cg, layout.centre_joint - rear.cg
     )
     wheel_radius = np.array([DRUM.radius_m, REAR_WHEEL.radius_m, REAR_WHEEL.radius_m])
-    drum_limit, rear_limit = drive_tractive_limits(params)
-    torque_limit = np.array([drum_limit, 0.5 * rear_limit, 0.5 * rear_limit]) * wheel_radius
     dp = params.drive
+    machine_cg_x = (front.mass_kg * front.cg[0] + rear.mass_kg * rear.cg[0]) / (front.mass_kg + rear.mass_kg)
     return VehicleGeometry(
         front=front,
         rear=rear,
@@ -133,7 +121,6 @@ def vehicle_geometry(params: VehicleParams) -> VehicleGeometry:
         joint_to_rear_axle_m=float(-params.rear_wheel_centres[0, 0]),
         half_track_m=float(params.rear_wheel_centres[0, 1]),
         static_axle_loads_n=static_axle_loads(params),
-        drive_torque_limit_nm=torque_limit,
-        drive_gain_nms=torque_limit * wheel_radius / dp.speed_error_at_limit_mps,
+        drum_ahead_of_cg_m=float(params.drum_centre[0] - machine_cg_x),
         spin_inertia=np.array([dp.drum_spin_inertia, dp.wheel_spin_inertia, dp.wheel_spin_inertia]),
     )

@@ -1,8 +1,10 @@
 """The roller simulator: state pytree, ``init_state``, ``settle`` and the jittable ``step``.
 
-``step(state, command, terrain, params)`` advances one control step (``params.control_dt_s``, 0.1 s) with
-``params.substeps`` physics sub-steps inside a ``lax.scan``, and returns the new state and the sensor
-record. Every function is pure; ``jax.vmap`` over ``state``, ``command`` and ``terrain`` runs thousands of
+``step(state, command, terrain, params, tuning)`` advances one control step (``params.control_dt_s``,
+0.1 s) with ``params.substeps`` physics sub-steps inside a ``lax.scan``, and returns the new state and the
+sensor record. ``params`` is static (it shapes the program); ``tuning`` (:mod:`mudpit.vehicle.tuning`,
+default: the knobs of ``params``) is data, so one compiled step serves every value of the calibration
+knobs. Every function is pure; ``jax.vmap`` over ``state``, ``command`` and ``terrain`` runs thousands of
 machines (the adhesion bank ``terrain.field.sat`` is shared, only its ``index`` is batched).
 
 Integration per sub-step: forces from the state; wheel spins by a linearly-implicit Euler step (the
@@ -40,6 +42,7 @@ from mudpit.vehicle.multibody import (
     rear_twist_map,
 )
 from mudpit.vehicle.params import G, VehicleParams
+from mudpit.vehicle.tuning import VehicleTuning, drive_loop_limits, vehicle_tuning
 
 
 @jax.tree_util.register_dataclass
@@ -207,8 +210,25 @@ def _joint_torques(params: VehicleParams, s: VehicleState):
     return jnp.stack([q_delta, q_psi])
 
 
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class _StepInputs:
+    """What every sub-step of one control step shares: the adhesion under each slice, the knobs and the
+    drive limits they set (derived once per control step, not per sub-step)."""
+
+    mu: jax.Array  # (E,) mu_eff per slice
+    tuning: VehicleTuning
+    torque_limit: jax.Array  # (3,) N m, drum, rear left, rear right
+    loop_gain: jax.Array  # (3,) N m s/rad
+
+
 def _substep(
-    params: VehicleParams, geometry: VehicleGeometry, surface, mu, command: Command, s: VehicleState
+    params: VehicleParams,
+    geometry: VehicleGeometry,
+    surface,
+    inputs: _StepInputs,
+    command: Command,
+    s: VehicleState,
 ):
     dt = params.physics_dt_s
     layout = geometry.layout
@@ -220,7 +240,17 @@ def _substep(
     centre, axle, vel_slices, omega_slices = _slices_world(geometry, s, frames, pos_r, omega_r, vel_r)
     spin_slices = s.spin[jnp.asarray(layout.wheel)]
     c = contact_forces(
-        params, geometry, surface, centre, axle, vel_slices, omega_slices, spin_slices, mu, s.dig
+        params,
+        geometry,
+        surface,
+        centre,
+        axle,
+        vel_slices,
+        omega_slices,
+        spin_slices,
+        inputs.mu,
+        s.dig,
+        inputs.tuning,
     )
 
     # Loads on the bodies about their CGs.
@@ -242,8 +272,7 @@ def _substep(
     slew = dp.reference_slew_mps2 * dt
     drive_ref = s.drive_ref + jnp.clip(command.speed_mps - s.drive_ref, -slew, slew)
     ref = _wheel_speed_refs(params, geometry, drive_ref, s.delta)
-    t_max = jnp.asarray(geometry.drive_torque_limit_nm, jnp.float32)
-    gain = jnp.asarray(geometry.drive_gain_nms, jnp.float32)
+    t_max, gain = inputs.torque_limit, inputs.loop_gain
     t_drive_raw = gain * (ref - s.spin)
     t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
     loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
@@ -375,8 +404,16 @@ def sensors(
     )
 
 
-def step(state: VehicleState, command: Command, terrain: Terrain, params: VehicleParams):
+def step(
+    state: VehicleState,
+    command: Command,
+    terrain: Terrain,
+    params: VehicleParams,
+    tuning: VehicleTuning | None = None,
+):
     """One control step: ``params.substeps`` physics sub-steps; returns (state, Sensors).
+
+    ``tuning`` replaces the calibration knobs of ``params`` (default: ``vehicle_tuning(params)``).
 
     A NaN/Inf command or a sub-step that turns the state non-finite sets ``state.nonfinite`` and holds
     the last finite state, so nothing non-finite ever propagates.
@@ -396,13 +433,16 @@ def step(state: VehicleState, command: Command, terrain: Terrain, params: Vehicl
     )
     start = _replace(state, nonfinite=state.nonfinite | bad_command)
     geometry = vehicle_geometry(params)
+    tuning = vehicle_tuning(params) if tuning is None else tuning
     mu = sample_adhesion(params, start, terrain)
+    torque_limit, loop_gain = drive_loop_limits(params, geometry, tuning)
+    inputs = _StepInputs(mu=mu, tuning=tuning, torque_limit=torque_limit, loop_gain=loop_gain)
 
     def body(s, _):
-        return _substep(params, geometry, terrain.surface, mu, safe, s)[0], None
+        return _substep(params, geometry, terrain.surface, inputs, safe, s)[0], None
 
     state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
-    state, c = _substep(params, geometry, terrain.surface, mu, safe, state)
+    state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole.
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
@@ -452,13 +492,19 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
     )
 
 
-def settle(state: VehicleState, terrain: Terrain, params: VehicleParams, seconds: float = 3.0):
+def settle(
+    state: VehicleState,
+    terrain: Terrain,
+    params: VehicleParams,
+    seconds: float = 3.0,
+    tuning: VehicleTuning | None = None,
+):
     """Let the machine come to rest under zero commands (the MDP's "settled, at rest" start)."""
     zero = Command(jnp.float32(0.0), jnp.float32(0.0))
     n = round(seconds / params.control_dt_s)
 
     def body(s, _):
-        s, _ = step(s, zero, terrain, params)
+        s, _ = step(s, zero, terrain, params, tuning)
         return s, None
 
     state, _ = jax.lax.scan(body, state, None, length=n)
@@ -472,10 +518,15 @@ def init_state(
     drum_xy=(0.0, 0.0),
     heading_rad=np.pi / 2,
     settle_seconds: float = 3.0,
+    tuning: VehicleTuning | None = None,
 ) -> VehicleState:
     """A settled machine at rest: drum over ``drum_xy`` (default: the pit-bottom centre), heading +y."""
     return settle(
-        initial_pose_state(params, terrain.surface, drum_xy, heading_rad), terrain, params, settle_seconds
+        initial_pose_state(params, terrain.surface, drum_xy, heading_rad),
+        terrain,
+        params,
+        settle_seconds,
+        tuning,
     )
 
 
