@@ -290,12 +290,6 @@ def _cmd_view(args) -> int:
 def _cmd_calibrate(args) -> int:
     import json
 
-    # Every trial compiles two programs (the vehicle parameters are static) and runs each for seconds:
-    # LLVM's expensive passes cost more than they save there (measured: 79 s instead of 129 s to
-    # compile the settled starts, 1.5x slower to run).
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_backend_optimization_level" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
     from mudpit.experiments.calibrate import calibrate
 
     fit = calibrate(
@@ -307,6 +301,7 @@ def _cmd_calibrate(args) -> int:
         for k in fit["knobs"]:
             lo, hi = k["range"]
             print(f"{k['path']:32s} fitted {k['fitted']:.4g}  literature {k['literature']:.4g}  [{lo}, {hi}]")
+        print(f"start pose: {fit['start_pose']}  (best loss per pose: {fit['best_loss_per_start_pose']})")
         print(f"ceiling climb-height RMS over the 60 cells: {fit['ceiling_rms_m']:.3f} m (target <= 0.06)")
         for b in fit["boundaries"]:
             print(f"  deepest escape b {b['b_m']} mu {b['mu_base']}: paper {b['paper_m']} ours {b['ours_m']}")
@@ -399,7 +394,12 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--budget", type=int, default=24, help="trials (simulated parameter points), default 24")
     ca.add_argument("--seed", type=int, default=0, help="seed of the optimiser (default 0)")
     ca.add_argument("--planner-cells", type=int, default=6, help="cells the planner confirms (default 6)")
-    ca.add_argument("--workers", type=int, default=1, help="processes evaluating trials (default 1)")
+    ca.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes for the confirmation at the fitted point (default 1)",
+    )
     ca.add_argument("--json", action="store_true", help="print fit.json instead of a table")
     ca.set_defaults(func=_cmd_calibrate)
     return parser

@@ -49,10 +49,12 @@ def test_every_knob_range_is_accepted_by_the_vehicle_and_nothing_beyond():
         cal.apply_knobs({"soil.k_c": 1.0})
 
 
-def test_unit_cube_round_trip():
+def test_unit_cube_round_trip_and_one_trial_file_per_point_and_pose():
     values = cal.from_unit([0.25] * len(cal.KNOBS))
     assert cal.to_unit(values) == pytest.approx([0.25] * len(cal.KNOBS))
-    assert cal.trial_key(cal.to_unit(values)) == cal.trial_key([0.25] * len(cal.KNOBS))
+    pose = "drum-over-centre"
+    assert cal.trial_key(cal.to_unit(values), pose) == cal.trial_key([0.25] * len(cal.KNOBS), pose)
+    assert cal.trial_key([0.25] * 4, pose) != cal.trial_key([0.25] * 4, "cg-over-centre")
 
 
 def _ceiling(shift_m=0.0, escape_deeper=0):
@@ -86,8 +88,10 @@ def tiny_fit(tmp_path_factory):
         "members": ("straight-1.0",),
         "config": EnvConfig(t_max=30),
         "progress": False,
+        "poses": ("drum-over-centre",),
+        "popsize": 2,
     }
-    fit = cal.calibrate(out, 2, confirm_sets=False, planner_cells=0, **kwargs)
+    fit = cal.calibrate(out, 4, confirm_sets=False, planner_cells=0, **kwargs)
     return out, fit, kwargs
 
 
@@ -103,22 +107,34 @@ def test_tiny_calibration_writes_its_report(tiny_fit):
         "trials",
     }
     assert json.loads((out / "fit.json").read_text()) == fit
-    assert fit["trials"] == 2 and len(list((out / "trials").glob("*.json"))) == 2
+    assert fit["trials"] == 4 and len(list((out / "trials").glob("*.json"))) == 4
+    assert fit["start_pose"] == "drum-over-centre"
     for k in fit["knobs"]:
         assert k["range"][0] <= k["fitted"] <= k["range"][1]
     with open(out / "residuals.csv") as f:
         assert [r["id"] for r in csv.DictReader(f)] == [s.id for s in kwargs["scenarios"]]
 
 
+def test_only_the_first_generation_compiles(tiny_fit):
+    """Two generations of two trials: the second runs in the program the first compiled."""
+    out, _, _ = tiny_fit
+    records = [json.loads(p.read_text()) for p in (out / "trials").glob("*.json")]
+    assert sorted(r["compiled"] for r in records) == [False, False, True, True]
+    assert all(r["seconds_per_trial"] > 0.0 for r in records)
+
+
 def test_a_rerun_resumes_from_the_written_trials(tiny_fit):
     out, _, kwargs = tiny_fit
-    records = cal.fit(out, 2, **kwargs)
-    assert [r.get("resumed") for r in records] == [True, True]
+    records = cal.fit(out, 4, **kwargs)
+    assert [r.get("resumed") for r in records] == [True] * 4
+    assert records[0]["x"] == pytest.approx(list(cal.to_unit(cal.knob_values(VehicleParams()))))
 
 
-def test_bad_budget_is_refused(tmp_path):
+def test_bad_budget_and_pose_are_refused(tmp_path):
     with pytest.raises(ValueError, match="budget"):
         cal.fit(tmp_path, 0, base=VehicleParams())
+    with pytest.raises(ValueError, match="start pose"):
+        cal.fit(tmp_path, 2, poses=("rear-over-centre",))
 
 
 def test_report_of_synthetic_outcomes_counts_success_rates_and_writes_every_file(tmp_path):
@@ -138,7 +154,12 @@ def test_report_of_synthetic_outcomes_counts_success_rates_and_writes_every_file
                 },
                 "heuristic": {"escaped": False, "escape_time_s": None, "peak_climb_m": 0.05},
             }
-    record = {"values": cal.knob_values(VehicleParams()), "loss": 1.0, "outcomes": {}}
+    record = {
+        "values": cal.knob_values(VehicleParams()),
+        "loss": 1.0,
+        "outcomes": {},
+        "start_pose": "cg-over-centre",
+    }
     fit = cal.report(tmp_path, [record], rows, VehicleParams())
     expect = {
         n: round(100 * sum(s.depth <= 0.3 + 1e-9 for s in scenario_set(n)) / len(scenario_set(n)), 2)
@@ -146,6 +167,8 @@ def test_report_of_synthetic_outcomes_counts_success_rates_and_writes_every_file
     }
     assert fit["success_rate_pct"]["straight-1.0"] == expect == fit["success_rate_pct"]["ceiling"]
     assert fit["success_rate_pct"]["heuristic"] == {"interp": 0.0, "extrap": 0.0}
+    assert fit["start_pose"] == "cg-over-centre"
+    assert fit["best_loss_per_start_pose"] == {"cg-over-centre": 1.0}
     assert [b["ours_m"] for b in fit["boundaries"]] == [0.30] * 8
     assert (tmp_path / "straight_climb_map.png").stat().st_size > 1000
     assert (

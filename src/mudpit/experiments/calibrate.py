@@ -11,16 +11,25 @@ The knobs (:data:`KNOBS`) are global physical parameters of :class:`~mudpit.vehi
 each bounded to the physical range documented beside it; nothing is per scenario. The optimiser is
 CMA-ES (the maintained ``cma`` package) in the unit cube of the knob ranges, so no trial can leave them.
 
+The start pose is the fifth, discrete, parameter: the paper never says where in its pit the machine
+starts, so the fit runs CMA-ES once per :data:`~mudpit.env.config.START_POSES` entry
+(``EnvConfig.start_pose``) and keeps the best point of either.
+
 The loss (:func:`fit_loss`) is ``(rms / 0.06 m)^2 + sum_b max(0, |steps_b| - 1)^2 + 0.25 mean_b |steps_b|``:
 the climb-height RMS error over the 60 cells in units of its acceptance target, plus, per boundary b,
 the miss of the deepest escaped depth in depth-grid steps beyond the one step that acceptance allows,
-plus a small pull toward an exact boundary. One trial costs two XLA compilations (the settled starts
-and the family rollout depend on the static vehicle parameters), a few minutes on 2 shared cores.
+plus a small pull toward an exact boundary.
+
+Cost. The knobs enter the simulator as data (:class:`~mudpit.vehicle.tuning.VehicleTuning`), so one
+compiled program serves every trial of a start pose: :func:`generation_outcomes` settles the starts again
+under each trial's knobs and runs every fit member, vmapped over a whole CMA-ES generation. The first
+call compiles (minutes); every later one only simulates (``benchmarks/calibrate_trials.py`` prints both).
 
 ``mudpit calibrate --out DIR [--budget N]`` writes, atomically:
 
-* ``trials/<key>.json``: every trial (knob values, loss, per-scenario outcomes); a rerun with the same
-  seed asks CMA-ES for the same candidates and reads these instead of simulating again (resume);
+* ``trials/<key>.json``: every trial (start pose, knob values, loss, per-scenario outcomes, seconds);
+  a rerun with the same seed asks CMA-ES for the same candidates and reads these instead of simulating
+  again (resume);
 * ``fit.json``: the best knob values beside their ranges, the loss history and the acceptance figures;
 * ``residuals.csv``: paper, ours and error per cell; ``boundaries.csv``: per (b_m, mu_base);
 * ``climb_b1.8.png``, ``climb_b3.3.png``: paper vs ours per b_m (Figs. 33 / 35 style);
@@ -36,6 +45,7 @@ import hashlib
 import io
 import json
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,14 +57,16 @@ import numpy as np
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.agents.manoeuvres import FAMILY_NAMES, ScriptedManoeuvre, episode_outcomes, family
 from mudpit.agents.planner import CEMPlanner
-from mudpit.env.config import EnvConfig
-from mudpit.env.functional import make_params
+from mudpit.env.config import START_POSES, EnvConfig
+from mudpit.env.functional import EnvParams, make_params
+from mudpit.env.params import retune
 from mudpit.experiments.io import atomic_write_text, save_figure
 from mudpit.experiments.rollout import run_episodes
 from mudpit.tables import DEPTHS, PAPER_BOUNDARY_B48_M, PAPER_CLIMB_M, paper_boundaries
 from mudpit.terrain.scenarios import get_scenario, scenario_id, scenario_set
 from mudpit.vehicle.geometry import static_axle_loads
 from mudpit.vehicle.params import VehicleParams
+from mudpit.vehicle.tuning import VehicleTuning, stack_tunings, vehicle_tuning
 
 # ---- the paper's targets ----------------------------------------------------------------------------------
 
@@ -185,6 +197,14 @@ def family_outcomes(params, members):
 
 
 @jax.jit
+def generation_outcomes(params: EnvParams, tunings: VehicleTuning, members):
+    """Outcomes (trials, members, scenarios) of a batch of knob points (``tunings`` stacked along a
+    leading axis): each trial's starts settled under its knobs, then every member on every scenario.
+    One compiled program per batch size and bank: the knobs are data, nothing recompiles between trials."""
+    return jax.vmap(lambda tuning: family_outcomes(retune(params, tuning), members))(tunings)
+
+
+@jax.jit
 def heuristic_outcomes(params):
     """Outcomes (1, scenarios) of the recovery heuristic."""
     idx = jnp.arange(params.n_scenarios)
@@ -277,9 +297,9 @@ def evaluate(vehicle: VehicleParams, scenarios, members=FIT_MEMBERS, config: Env
     return outcome_rows([s.id for s in scenarios], members, outcomes)
 
 
-def trial_key(x: np.ndarray) -> str:
-    """A file name for a unit-cube point, stable across runs (the point rounded to 1e-9)."""
-    text = ",".join(f"{u:.9f}" for u in np.asarray(x, float))
+def trial_key(x: np.ndarray, start_pose: str) -> str:
+    """A file name for a unit-cube point and start pose, stable across runs (the point rounded to 1e-9)."""
+    text = ",".join(f"{u:.9f}" for u in np.asarray(x, float)) + f"|{start_pose}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -287,26 +307,75 @@ def _ceiling_table(rows: Mapping[str, Mapping[str, dict]]) -> dict[str, dict]:
     return {sid: ceiling_of(per) for sid, per in rows.items()}
 
 
-def run_trial(x, out: Path, scenarios, members, config, base) -> dict:
-    """Evaluate one unit-cube point, or read it back if a previous run wrote it. Returns the record."""
-    path = out / "trials" / f"{trial_key(x)}.json"
-    if path.exists():
-        record = json.loads(path.read_text())
-        record["resumed"] = True
-        return record
-    values = from_unit(x)
-    rows = evaluate(apply_knobs(values, base), scenarios, members, config)
-    figures = score(_ceiling_table(rows))
-    record = {
-        "x": [float(u) for u in x],
-        "values": values,
-        "loss": fit_loss(figures),
-        "rms_m": figures["rms_m"],
-        "boundary_steps": [b["steps"] for b in figures["boundaries"]],
-        "outcomes": rows,
-    }
-    atomic_write_text(path, json.dumps(record))
-    return record
+@dataclass(frozen=True)
+class TrialWorld:
+    """What every trial of one start pose shares: the bank with its params (built once), the stacked
+    fit members, the base parameters the knobs are applied to, and how many trials one call simulates."""
+
+    params: EnvParams
+    members: tuple[str, ...]
+    base: VehicleParams
+    batch: int  # trials per compiled call: the CMA-ES population, or 1 for one trial at a time
+
+    @classmethod
+    def build(cls, scenarios, members, config: EnvConfig, base: VehicleParams, batch: int) -> TrialWorld:
+        if batch < 1:
+            raise ValueError(f"batch must be at least 1 trial per call, got {batch}")
+        params = make_params(scenarios, config, base, heading_samples=1)
+        return cls(params=params, members=tuple(members), base=base, batch=batch)
+
+    @property
+    def start_pose(self) -> str:
+        return self.params.config.start_pose
+
+    def outcomes(self, xs: Sequence[np.ndarray]) -> tuple[list[dict], float, bool]:
+        """Per-scenario rows of each unit-cube point, the wall seconds per trial and whether the call
+        compiled. The points are padded to whole batches, so every call has the one compiled shape."""
+        values = [from_unit(x) for x in xs]
+        tunings = [vehicle_tuning(apply_knobs(v, self.base)) for v in values]  # validated ranges
+        ids = list(self.params.scenario_ids)
+        rows, compiled, start = [], False, time.perf_counter()
+        for i in range(0, len(tunings), self.batch):
+            chunk = tunings[i : i + self.batch]
+            padded = chunk + [chunk[-1]] * (self.batch - len(chunk))
+            programs = generation_outcomes._cache_size()
+            out = generation_outcomes(self.params, stack_tunings(padded), family(self.members))
+            out = jax.tree.map(np.asarray, out)
+            compiled |= generation_outcomes._cache_size() > programs
+            for k in range(len(chunk)):
+                rows.append(outcome_rows(ids, self.members, jax.tree.map(lambda a, k=k: a[k], out)))
+        return rows, (time.perf_counter() - start) / max(len(xs), 1), compiled
+
+
+def run_trials(xs: Sequence[np.ndarray], out: Path, world: TrialWorld) -> list[dict]:
+    """Evaluate unit-cube points (one batched call for those not yet on disk), or read back the ones a
+    previous run wrote. Returns the records in the order of ``xs``."""
+    paths = [out / "trials" / f"{trial_key(x, world.start_pose)}.json" for x in xs]
+    records: list[dict | None] = []
+    for path in paths:
+        record = json.loads(path.read_text()) if path.exists() else None
+        if record is not None:
+            record["resumed"] = True
+        records.append(record)
+    todo = [i for i, r in enumerate(records) if r is None]
+    if todo:
+        rows, seconds, compiled = world.outcomes([xs[i] for i in todo])
+        for i, trial_rows in zip(todo, rows, strict=True):
+            figures = score(_ceiling_table(trial_rows))
+            record = {
+                "x": [float(u) for u in xs[i]],
+                "start_pose": world.start_pose,
+                "values": from_unit(xs[i]),
+                "loss": fit_loss(figures),
+                "rms_m": figures["rms_m"],
+                "boundary_steps": [b["steps"] for b in figures["boundaries"]],
+                "seconds_per_trial": round(seconds, 3),
+                "compiled": compiled,
+                "outcomes": trial_rows,
+            }
+            atomic_write_text(paths[i], json.dumps(record))
+            records[i] = record
+    return records
 
 
 # ---- the fit -----------------------------------------------------------------------------------------------
@@ -323,60 +392,56 @@ def fit(
     members=FIT_MEMBERS,
     config: EnvConfig = EnvConfig(),
     progress: bool = True,
-    workers: int = 1,
+    poses: Sequence[str] = START_POSES,
+    batch: int | None = None,
 ) -> list[dict]:
-    """CMA-ES over the knobs' unit cube from ``base``'s values, ``budget`` trials at most (each written
-    as it finishes; a rerun resumes). ``workers`` > 1 evaluates a generation's candidates in that many
-    processes (each compiles its own programs; JAX's CPU compile is single-threaded). Returns the trial
-    records in the order CMA-ES asked for them."""
+    """CMA-ES over the knobs' unit cube from ``base``'s values, once per start pose in ``poses``, with
+    ``budget`` trials in all (split evenly; each written as it finishes; a rerun resumes). ``batch``
+    trials run per compiled call (default: one CMA-ES generation, ``popsize``). Returns the trial
+    records in the order they were asked for."""
     import cma
     from rich.progress import Progress
 
-    if budget < 1:
-        raise ValueError(f"budget must be at least 1 trial, got {budget}")
-    if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
+    if budget < len(poses) or not poses:
+        raise ValueError(f"budget must be at least 1 trial per start pose ({len(poses)}), got {budget}")
+    unknown = [p for p in poses if p not in START_POSES]
+    if unknown:
+        raise ValueError(f"unknown start pose(s) {unknown}; valid: {', '.join(START_POSES)}")
     out = Path(out)
     scenarios = fit_scenarios() if scenarios is None else list(scenarios)
     x0 = to_unit(knob_values(base))
-    es = cma.CMAEvolutionStrategy(
-        x0, sigma0, {"bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9}
-    )
-    trial = functools.partial(
-        run_trial, out=out, scenarios=scenarios, members=members, config=config, base=base
-    )
-    pool = None
-    if workers > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     records: list[dict] = []
-    try:
-        with Progress(disable=not progress, transient=False) as bar:
-            task = bar.add_task("calibrating", total=budget)
-
-            def done(r):
-                records.append(r)
-                best = min(rec["loss"] for rec in records)
-                bar.update(task, advance=1, description=f"calibrating (best loss {best:.2f})")
-
-            # The first trial is the starting point itself, so the fit reports where it began.
-            done(trial(x0))
-            while len(records) < budget and not es.stop():
+    with Progress(disable=not progress, transient=False) as bar:
+        task = bar.add_task("calibrating", total=budget)
+        for n, pose in enumerate(poses):
+            share = budget // len(poses) + (n < budget % len(poses))
+            world = TrialWorld.build(
+                scenarios, members, dataclasses.replace(config, start_pose=pose), base, batch or popsize
+            )
+            es = cma.CMAEvolutionStrategy(
+                x0, sigma0, {"bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9}
+            )
+            # The first generation holds the starting point itself, so the fit reports where it began
+            # (exactly: CMA-ES's bound handling would move a knob that sits on a bound into the cube).
+            es.inject([x0], force=True)
+            done = 0
+            while done < share and not es.stop():
                 xs = es.ask()
-                todo = [np.asarray(x) for x in xs[: budget - len(records)]]
-                results = pool.map(trial, todo) if pool else map(trial, todo)
-                losses = []
-                for r in results:
-                    done(r)
-                    losses.append(r["loss"])
-                if len(losses) < len(xs):
+                if done == 0:
+                    xs[0] = x0.copy()
+                batch_records = run_trials([np.asarray(x) for x in xs[: share - done]], out, world)
+                records += batch_records
+                done += len(batch_records)
+                best = min(r["loss"] for r in records)
+                pace = batch_records[-1]["seconds_per_trial"]
+                bar.update(
+                    task,
+                    advance=len(batch_records),
+                    description=f"{pose}: best loss {best:.2f}, {pace:.1f} s/trial",
+                )
+                if len(batch_records) < len(xs):
                     break
-                es.tell(xs, losses)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+                es.tell(xs, [r["loss"] for r in batch_records])
     return records
 
 
@@ -554,7 +619,12 @@ def report(out, records: Sequence[dict], rows: Mapping[str, Mapping[str, dict]],
             }
             for k in KNOBS
         ],
+        "start_pose": best["start_pose"],
         "trials": len(records),
+        "best_loss_per_start_pose": {
+            pose: round(min(r["loss"] for r in records if r["start_pose"] == pose), 4)
+            for pose in dict.fromkeys(r["start_pose"] for r in records)
+        },
         "loss_history": [round(r["loss"], 4) for r in records],
         "fit_loss_best": round(best["loss"], 4),
         "ceiling_rms_m": figures["rms_m"],
@@ -605,6 +675,8 @@ def markdown_report(fit_json: Mapping, figures: Mapping, ceiling: Mapping[str, d
         lines.append(
             f"| `{k['path']}` | {k['fitted']:.4g} | {lit} | {k['range'][0]}-{k['range'][1]} | {k['unit']} |"
         )
+    per_pose = ", ".join(f"{p} {loss:.3f}" for p, loss in fit_json["best_loss_per_start_pose"].items())
+    lines += ["", f"Start pose: `{fit_json['start_pose']}` (best fit loss per start pose: {per_pose})."]
     lines += ["", f"Climb-height RMS of the ceiling over the cells: **{figures['rms_m']:.3f} m**.", ""]
     lines += ["| b_m | mu_base | paper deepest escape (m) | ours (m) | steps |", "|---|---|---|---|---|"]
     for b in figures["boundaries"]:
@@ -641,13 +713,16 @@ def calibrate(
     confirm_sets: bool = True,
     planner_cells: int = 6,
     progress: bool = True,
+    poses: Sequence[str] = START_POSES,
+    popsize: int = 6,
     workers: int = 1,
 ) -> dict:
     """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
 
     ``planner_cells``: the planner confirms the ceiling on at most this many Tables 7-8 cells, those
     where the manoeuvres and the heuristic stay furthest below the paper's climb (it can only raise the
-    ceiling). ``confirm_sets=False`` (tests) keeps the confirmation to the fit scenarios.
+    ceiling). ``confirm_sets=False`` (tests) keeps the confirmation to the fit scenarios. ``workers``:
+    processes for the confirmation's three different programs (the fit itself is one process).
     """
     records = fit(
         out,
@@ -658,13 +733,15 @@ def calibrate(
         members=members,
         config=config,
         progress=progress,
-        workers=workers,
+        poses=poses,
+        popsize=popsize,
     )
     best = min(records, key=lambda r: r["loss"])
     vehicle = apply_knobs(best["values"], base)
+    best_config = dataclasses.replace(config, start_pose=best["start_pose"])
     cells = planner_cells_from(best, planner_cells)
     ids = None if confirm_sets else [sc.id for sc in (fit_scenarios() if scenarios is None else scenarios)]
-    rows = confirm(vehicle, config, cells, ids=ids, workers=workers)
+    rows = confirm(vehicle, best_config, cells, ids=ids, workers=workers)
     return report(out, records, rows, base)
 
 
