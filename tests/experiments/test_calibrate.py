@@ -107,7 +107,7 @@ def test_tiny_calibration_writes_its_report(tiny_fit):
         "trials",
     }
     assert json.loads((out / "fit.json").read_text()) == fit
-    assert fit["trials"] == 4 and len(list((out / "trials").glob("*.json"))) == 4
+    assert fit["trials"] == 4 and 3 <= len(list((out / "trials").glob("*.json"))) <= 4
     assert fit["start_pose"] == "drum-over-centre"
     for k in fit["knobs"]:
         assert k["range"][0] <= k["fitted"] <= k["range"][1]
@@ -116,17 +116,20 @@ def test_tiny_calibration_writes_its_report(tiny_fit):
 
 
 def test_only_the_first_generation_compiles(tiny_fit):
-    """Two generations of two trials: the second runs in the program the first compiled."""
+    """Two generations of two trials, one trial per call: only the first call compiles."""
     out, _, _ = tiny_fit
     records = [json.loads(p.read_text()) for p in (out / "trials").glob("*.json")]
-    assert sorted(r["compiled"] for r in records) == [False, False, True, True]
-    assert all(r["seconds_per_trial"] > 0.0 for r in records)
+    assert sum(r["compiled"] for r in records) == 1
+    assert len(records) >= 3 and all(r["seconds_per_trial"] > 0.0 for r in records)
 
 
 def test_a_rerun_resumes_from_the_written_trials(tiny_fit):
     out, _, kwargs = tiny_fit
     records = cal.fit(out, 4, **kwargs)
     assert [r.get("resumed") for r in records] == [True] * 4
+    # a point CMA-ES asks for again (its two-point step-size test re-asks the best) is read back too
+    keys = {cal.trial_key(r["x"], r["start_pose"]) for r in records}
+    assert keys == {p.stem for p in (out / "trials").glob("*.json")}
     assert records[0]["x"] == pytest.approx(list(cal.to_unit(cal.knob_values(VehicleParams()))))
 
 

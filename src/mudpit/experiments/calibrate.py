@@ -22,8 +22,11 @@ plus a small pull toward an exact boundary.
 
 Cost. The knobs enter the simulator as data (:class:`~mudpit.vehicle.tuning.VehicleTuning`), so one
 compiled program serves every trial of a start pose: :func:`generation_outcomes` settles the starts again
-under each trial's knobs and runs every fit member, vmapped over a whole CMA-ES generation. The first
-call compiles (minutes); every later one only simulates (``benchmarks/calibrate_trials.py`` prints both).
+under each trial's knobs and runs every fit member, vmapped over a batch of trials. The first call
+compiles (minutes); every later one only simulates (``benchmarks/calibrate_trials.py`` prints both).
+The batch is one trial by default: on 2 CPU cores a whole generation per call was no faster per trial
+(one trial is already 272 environments x 256 steps) and took longer to compile; ``batch=popsize`` is
+there for wider machines.
 
 ``mudpit calibrate --out DIR [--budget N]`` writes, atomically:
 
@@ -393,12 +396,12 @@ def fit(
     config: EnvConfig = EnvConfig(),
     progress: bool = True,
     poses: Sequence[str] = START_POSES,
-    batch: int | None = None,
+    batch: int = 1,
 ) -> list[dict]:
     """CMA-ES over the knobs' unit cube from ``base``'s values, once per start pose in ``poses``, with
     ``budget`` trials in all (split evenly; each written as it finishes; a rerun resumes). ``batch``
-    trials run per compiled call (default: one CMA-ES generation, ``popsize``). Returns the trial
-    records in the order they were asked for."""
+    trials run per compiled call (see the module docstring). Returns the trial records in the order
+    they were asked for."""
     import cma
     from rich.progress import Progress
 
@@ -416,7 +419,7 @@ def fit(
         for n, pose in enumerate(poses):
             share = budget // len(poses) + (n < budget % len(poses))
             world = TrialWorld.build(
-                scenarios, members, dataclasses.replace(config, start_pose=pose), base, batch or popsize
+                scenarios, members, dataclasses.replace(config, start_pose=pose), base, batch
             )
             es = cma.CMAEvolutionStrategy(
                 x0, sigma0, {"bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9}
