@@ -47,16 +47,17 @@ def main() -> None:
         calls = [[rng.uniform(size=len(cal.KNOBS)) for _ in range(batch)] for _ in range(n_calls)]
         start = time.perf_counter()
         _, _, compiled = world.outcomes(calls[0])
+        compiled = any(compiled)
         first = time.perf_counter() - start
         programs = cal.generation_outcomes._cache_size()
         per_trial = []
         for xs in calls[1:]:
             _, seconds, again = world.outcomes(xs)
-            assert not again, "a later call compiled"
-            per_trial.append(seconds)
+            assert not any(again), "a later call compiled"
+            per_trial += seconds
         print(
             f"{mode:10s} batch {batch}: first call {first:.1f} s (compiled: {compiled}), then "
-            f"{np.mean(per_trial):.2f} s per trial over {len(per_trial) * batch} trials "
+            f"{np.mean(per_trial):.2f} s per trial over {len(per_trial)} trials "
             f"(programs {programs} -> {cal.generation_outcomes._cache_size()})"
         )
 

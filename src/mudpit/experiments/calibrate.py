@@ -331,23 +331,26 @@ class TrialWorld:
     def start_pose(self) -> str:
         return self.params.config.start_pose
 
-    def outcomes(self, xs: Sequence[np.ndarray]) -> tuple[list[dict], float, bool]:
-        """Per-scenario rows of each unit-cube point, the wall seconds per trial and whether the call
-        compiled. The points are padded to whole batches, so every call has the one compiled shape."""
+    def outcomes(self, xs: Sequence[np.ndarray]) -> tuple[list[dict], list[float], list[bool]]:
+        """Per unit-cube point: its per-scenario rows, the wall seconds its call took per trial, and
+        whether that call compiled. The points are padded to whole batches, so every call has the one
+        compiled shape."""
         values = [from_unit(x) for x in xs]
         tunings = [vehicle_tuning(apply_knobs(v, self.base)) for v in values]  # validated ranges
         ids = list(self.params.scenario_ids)
-        rows, compiled, start = [], False, time.perf_counter()
+        rows, seconds, compiled = [], [], []
         for i in range(0, len(tunings), self.batch):
             chunk = tunings[i : i + self.batch]
             padded = chunk + [chunk[-1]] * (self.batch - len(chunk))
-            programs = generation_outcomes._cache_size()
+            programs, start = generation_outcomes._cache_size(), time.perf_counter()
             out = generation_outcomes(self.params, stack_tunings(padded), family(self.members))
             out = jax.tree.map(np.asarray, out)
-            compiled |= generation_outcomes._cache_size() > programs
+            took, new_program = time.perf_counter() - start, generation_outcomes._cache_size() > programs
             for k in range(len(chunk)):
                 rows.append(outcome_rows(ids, self.members, jax.tree.map(lambda a, k=k: a[k], out)))
-        return rows, (time.perf_counter() - start) / max(len(xs), 1), compiled
+                seconds.append(took / len(chunk))
+                compiled.append(new_program)
+        return rows, seconds, compiled
 
 
 def run_trials(xs: Sequence[np.ndarray], out: Path, world: TrialWorld) -> list[dict]:
@@ -363,7 +366,7 @@ def run_trials(xs: Sequence[np.ndarray], out: Path, world: TrialWorld) -> list[d
     todo = [i for i, r in enumerate(records) if r is None]
     if todo:
         rows, seconds, compiled = world.outcomes([xs[i] for i in todo])
-        for i, trial_rows in zip(todo, rows, strict=True):
+        for i, trial_rows, trial_seconds, trial_compiled in zip(todo, rows, seconds, compiled, strict=True):
             figures = score(_ceiling_table(trial_rows))
             record = {
                 "x": [float(u) for u in xs[i]],
@@ -372,8 +375,8 @@ def run_trials(xs: Sequence[np.ndarray], out: Path, world: TrialWorld) -> list[d
                 "loss": fit_loss(figures),
                 "rms_m": figures["rms_m"],
                 "boundary_steps": [b["steps"] for b in figures["boundaries"]],
-                "seconds_per_trial": round(seconds, 3),
-                "compiled": compiled,
+                "seconds_per_trial": round(trial_seconds, 3),
+                "compiled": trial_compiled,
                 "outcomes": trial_rows,
             }
             atomic_write_text(paths[i], json.dumps(record))
