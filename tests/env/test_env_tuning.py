@@ -17,6 +17,7 @@ from mudpit.vehicle.tuning import vehicle_tuning
 def firm(params):
     """The shared bank's world with twice the soil moduli, retuned in place."""
     firm_vehicle = params.vehicle.replace(soil=SoilParams(moduli_scale=2.0))
+    retune(params, params.tuning)  # the suite drops compiled programs between modules: warm it again
     settles = _settled_starts._cache_size()
     return retune(params, vehicle_tuning(firm_vehicle)), _settled_starts._cache_size() - settles
 
