@@ -316,6 +316,65 @@ def _cmd_calibrate(args) -> int:
     return 0
 
 
+def _cmd_evaluate(args) -> int:
+    import json
+
+    from mudpit.env.config import EnvConfig
+    from mudpit.experiments import evaluate as ev
+    from mudpit.experiments.io import atomic_write_text
+    from mudpit.experiments.train import parse_seeds
+
+    if args.run is not None and args.policy is not None:
+        raise ValueError("give --run (a trained policy) or --policy (a reference controller), not both")
+    if args.run is None and args.policy is None:
+        raise ev.shipped_policy_error()
+    config = ev.run_env_config(args.run) if args.run else EnvConfig()
+    scenarios = ev.scenarios_of(args.set, args.scenarios, config)
+    try:
+        if args.run:
+            res = ev.evaluate_run(args.run, scenarios, reps=args.reps)
+        elif args.policy == "ceiling":
+            planner = ev.planner_option() if args.planner else None
+            res = ev.evaluate_ceiling(ev.env_params_for(scenarios, config), planner, reps=args.reps)
+        else:
+            seeds = (
+                parse_seeds(args.seeds) if args.policy == "random" else (0,)
+            )  # the heuristic is deterministic
+            policy = ev.reference_policy(args.policy)
+            env_params = ev.env_params_for(scenarios, config)
+            res = ev.evaluate(
+                env_params, policy, (), seeds, batched_params=False, label=args.policy, reps=args.reps
+            )
+    except ImportError as err:  # rliable missing: the interval estimates need the [eval] extra
+        print(f"mudpit: error: {err} (or --reps 0 to skip the intervals)", file=sys.stderr)
+        return 2
+    if args.out:
+        atomic_write_text(args.out, json.dumps(res, indent=1))
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    fmt = lambda v, spec=".2f": "-" if v is None else format(v, spec)  # noqa: E731
+    rows = [
+        {"seed": p["seed"], "S.R. %": fmt(p["sr_pct"]), "A.E.T. s": fmt(p["aet_s"]),
+         "A.C.R.": fmt(p["acr"], ".1f"), **{f"S.R. {t} %": fmt(v) for t, v in p["sr_by_tier_pct"].items()}}
+        for p in res["per_seed"]
+    ]  # fmt: skip
+    agg = res["aggregate"]
+    pm = lambda a, spec=".2f": f"{fmt(a['mean'], spec)} +- {fmt(a['std'], spec)}"  # noqa: E731
+    rows.append(
+        {"seed": "mean +- std", "S.R. %": pm(agg["sr_pct"]), "A.E.T. s": pm(agg["aet_s"]),
+         "A.C.R.": pm(agg["acr"], ".1f"), **{f"S.R. {t} %": pm(a) for t, a in agg["sr_by_tier_pct"].items()}}
+    )  # fmt: skip
+    _print_rows(
+        f"{res['policy']} on {res['set']} ({len(res['scenarios'])} scenarios, {res['wall_s']} s)", rows
+    )
+    for score, est in (res["intervals"] or {}).items():
+        print(f"{score}: " + ", ".join(f"{k} {v[1]} [{v[0]}, {v[2]}]" for k, v in est.items()) + " (95 % CI)")
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     # choice lists come from the code that owns them
     from mudpit.experiments.rollout import POLICIES
@@ -402,6 +461,21 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--workers", type=int, default=1, help="processes evaluating trials (default 1)")
     ca.add_argument("--json", action="store_true", help="print fit.json instead of a table")
     ca.set_defaults(func=_cmd_calibrate)
+
+    from mudpit.experiments.evaluate import BOOTSTRAP_REPS, REFERENCE_POLICIES
+
+    ev = sub.add_parser("evaluate", help="S.R., A.E.T., A.C.R. and more of every seed on a scenario set")
+    ev.add_argument("--run", help="run directory of `mudpit train` (its mean-action policy, every seed)")
+    ev.add_argument("--policy", choices=REFERENCE_POLICIES, help="a reference controller instead of --run")
+    where = ev.add_mutually_exclusive_group(required=True)
+    where.add_argument("--set", choices=SET_NAMES, help="a scenario set of the paper")
+    where.add_argument("--scenarios", help="CSV of pits: mu_base, b_m, depth [, a_m, noise_seed, id]")
+    ev.add_argument("--seeds", default="0-4", help="seeds of --policy random (default 0-4)")
+    ev.add_argument("--planner", action="store_true", help="the ceiling includes the CEM planner (slow)")
+    ev.add_argument("--reps", type=int, default=BOOTSTRAP_REPS, help="bootstrap replications (0: no CIs)")
+    ev.add_argument("--json", action="store_true", help="print the result as JSON")
+    ev.add_argument("--out", help="also write the result to this JSON file")
+    ev.set_defaults(func=_cmd_evaluate)
     return parser
 
 

@@ -66,7 +66,7 @@ def save(directory: Path, state, identity: Identity, progress: dict) -> Path:
         "state_sha256": hashlib.sha256(data).hexdigest(),
         "leaves": len(leaves),
     }
-    previous = _read_metadata(directory) if (directory / METADATA).exists() else None
+    previous = read_metadata(directory) if (directory / METADATA).exists() else None
     atomic_write_text(directory / METADATA, json.dumps(meta, indent=2))
     if previous is not None and previous.get("state_file") not in (None, name):
         (directory / previous["state_file"]).unlink(missing_ok=True)
@@ -77,7 +77,9 @@ def exists(directory: Path) -> bool:
     return (Path(directory) / METADATA).exists()
 
 
-def _read_metadata(directory: Path) -> dict:
+def read_metadata(directory: Path) -> dict:
+    """The checkpoint's JSON description, refused (``CheckpointError``) when unreadable or of another
+    format."""
     path = Path(directory) / METADATA
     try:
         meta = json.loads(path.read_text())
@@ -97,7 +99,7 @@ def _read_metadata(directory: Path) -> dict:
 def load(directory: Path, template, identity: Identity) -> tuple[object, dict]:
     """The saved state (with ``template``'s tree structure) and its metadata, after every check."""
     directory = Path(directory)
-    meta = _read_metadata(directory)
+    meta = read_metadata(directory)
     for field, expected in identity.__dict__.items():
         found = meta.get(field)
         if found != expected:

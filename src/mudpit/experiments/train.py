@@ -136,8 +136,10 @@ def plan(algo, env_params: EnvParams, seeds, episodes: int, chunk_iterations: in
     )
 
 
-def _identity(algo, run: RunPlan, env_params: EnvParams) -> checkpoint.Identity:
-    payload = {
+def run_description(algo, run: RunPlan, env_params: EnvParams) -> dict:
+    """Everything that shapes the run, as JSON: hashed into the checkpoint's identity and stored beside
+    it (``checkpoint.json``'s ``run``), so that evaluation can rebuild the algorithm and its MDP."""
+    return {
         "algorithm": algo.name,
         "config": dataclasses.asdict(algo.config),
         "env": env_params.config.to_dict(),
@@ -146,10 +148,13 @@ def _identity(algo, run: RunPlan, env_params: EnvParams) -> checkpoint.Identity:
         "episodes": run.episodes,
         "chunk_iterations": run.chunk_iterations,
     }
+
+
+def _identity(algo, run: RunPlan, env_params: EnvParams) -> checkpoint.Identity:
     return checkpoint.Identity(
         algorithm=algo.name,
         variant=run.variant,
-        config_hash=checkpoint.config_hash(payload),
+        config_hash=checkpoint.config_hash(run_description(algo, run, env_params)),
         package_version=mudpit.__version__,
     )
 
@@ -334,6 +339,8 @@ def train(
                     "env_steps_per_seed": done_iterations * algo.steps_per_iteration,
                     "episodes_per_seed": log.episodes_per_seed(run.seeds),
                     "log_rows": len(log),
+                    "run": run_description(algo, run, env_params),
+                    "devices": programs.devices,  # leaves are (devices, seeds per device, ...) when > 1
                 },
             )
             chunks_run += 1

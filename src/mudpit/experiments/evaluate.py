@@ -1,0 +1,550 @@
+"""The evaluation protocol of Section 4: every seed of a policy on every scenario of a set, and its figures.
+
+``mudpit evaluate --run runs/NAME --set interp`` (or ``--policy {heuristic,ceiling,random}``, or
+``--scenarios FILE.csv`` for pits a user describes) runs one deterministic episode per (seed, scenario)
+in one jitted program: :func:`mudpit.experiments.rollout.run_episodes` vmapped over the seeds' parameters,
+each trajectory reduced to its figures inside the same program (:func:`episode_metrics`). Test sets have
+no heading noise and a trained policy acts with its mean action, so every episode is deterministic.
+
+The result (:func:`evaluate`) is one JSON-able dict per (policy, set), the form the report reads:
+
+* ``scenarios``: id, parameters, Eq. (44) difficulty and tier of each pit;
+* ``episodes``: one row per (seed, scenario): success, escape time (s), return, peak climb height (m,
+  d - h_sink, the depth where it escaped, as Tables 7-8 print it), mean adhesion along the path and the
+  dwell fraction per adhesion zone (docs/design.md §6);
+* ``per_seed``: S.R. (%), A.E.T. (s, successes only), A.C.R. (mean return), S.R. per difficulty tier;
+* ``aggregate``: those across seeds as mean +- sample std (docs/design.md §6);
+* ``intervals``: rliable's stratified-bootstrap confidence intervals of the mean and the IQM of each
+  score (``mudpit[eval]``); :func:`compare` gives the probability of improvement of one result over
+  another on the same scenarios.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import functools
+import math
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.manoeuvres import FAMILY_NAMES, ScriptedManoeuvre, episode_outcomes, family
+from mudpit.agents.planner import CEMPlanner
+from mudpit.agents.policy import RandomPolicy
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import ZONES, MudPitEnv, make_params
+from mudpit.env.observation import scenario_observation_bounds
+from mudpit.experiments import checkpoint
+from mudpit.experiments.calibrate import CONFIRM_PLANNER, ceiling_of
+from mudpit.experiments.rollout import run_episodes
+from mudpit.experiments.train import make_algorithm
+from mudpit.terrain.adhesion import check_mu_base
+from mudpit.terrain.pit import check_pit_parameters
+from mudpit.terrain.scenarios import TIERS, custom_scenario, scenario_set
+
+RESULT_FORMAT = 1
+REFERENCE_POLICIES = ("heuristic", "ceiling", "random")
+#: Per-scenario scores the interval estimates and :func:`compare` use: success (0/1; its mean is the
+#: S.R.), the peak climb as a fraction of the depth (1 where escaped: a normalised score in [0, 1] that
+#: also ranks the failures), and the return.
+SCORES = ("success", "climb_fraction", "return")
+BOOTSTRAP_REPS = 2000
+
+
+# ---- one episode's figures -------------------------------------------------------------------------------
+
+
+def episode_metrics(traj: dict, depth, dt: float) -> dict[str, jax.Array]:
+    """Figures of :func:`run_episodes`-style records (..., T): the (...) shaped episode summary.
+
+    Success, escape time and peak climb come from :func:`episode_outcomes` (a failed episode has NaN
+    escape time). Mean adhesion and the zone dwell fractions are over the steps the episode took, on the
+    adhesion field under the drum centre, which is what the zones classify.
+    """
+    out = episode_outcomes(traj, depth, dt)
+    alive = traj["alive"]
+    steps = jnp.sum(alive, axis=-1)
+    per_step = lambda x: jnp.sum(jnp.where(alive, x, 0.0), axis=-1) / steps  # noqa: E731
+    dwell = jnp.stack([per_step(traj["adhesion_zone"] == k) for k in range(len(ZONES))], axis=-1)
+    return {
+        "success": out.escaped,
+        "escape_time_s": jnp.where(out.escaped, out.escape_time_s, jnp.nan),
+        "return": jnp.sum(jnp.where(alive, traj["reward"], 0.0), axis=-1),
+        "peak_climb_m": out.peak_climb_m,
+        "failed": out.failed,
+        "steps": steps,
+        "mean_adhesion": per_step(traj["mu_point"]),
+        "dwell": dwell,
+    }
+
+
+@functools.partial(jax.jit, static_argnames=("policy", "batched_params"))
+def _metrics(env_params, policy, policy_params, keys, batched_params: bool):
+    """Figures (members, scenarios) of ``policy`` on every scenario of the bank, one member per key;
+    ``policy_params`` carries the member axis when ``batched_params`` (seeds' weights, a manoeuvre
+    family) and is shared otherwise (a reference controller's ``()``)."""
+    scenarios = jnp.arange(env_params.n_scenarios)
+
+    def member(params, key):
+        traj = run_episodes(env_params, policy, params, key, scenarios)
+        return episode_metrics(traj, env_params.bank.depth, env_params.config.dt)
+
+    return jax.vmap(member, in_axes=(0 if batched_params else None, 0))(policy_params, keys)
+
+
+# ---- what is evaluated -----------------------------------------------------------------------------------
+
+
+def evaluation_config(config: EnvConfig) -> EnvConfig:
+    """The MDP of a test: the policy's own, without heading noise (test episodes are deterministic)."""
+    return dataclasses.replace(config, heading_noise_rad=0.0)
+
+
+def load_run(run_dir, env_params) -> tuple[object, object, list[int], dict]:
+    """(policy, seed-stacked policy params, seeds, description) of a ``mudpit train`` directory.
+
+    The run is rebuilt from the description its checkpoint carries (its hash is checked against the
+    checkpoint identity); a checkpoint written before descriptions were stored is read as
+    ``mudpit train`` writes it (default config of its algorithm and variant, seeds from its log), and
+    then only the state's structure, shapes and dtypes can be checked. ``env_params`` shapes the
+    template only: the state's leaves do not depend on the scenario bank."""
+    run_dir = Path(run_dir)
+    meta = _run_metadata(run_dir)
+    description = meta.get("run")
+    if description is not None:
+        if checkpoint.config_hash(description) != meta.get("config_hash"):
+            raise checkpoint.CheckpointError(
+                f"{run_dir / checkpoint.METADATA}: its run description does not match its config hash "
+                "(edited by hand?); train the run again"
+            )
+        seeds, config = list(description["seeds"]), description["config"]
+    else:
+        seeds, config = _seeds_from_log(run_dir, len(meta.get("episodes_per_seed", []))), {}
+        description = {"algorithm": meta.get("algorithm"), "assumed": "mudpit train defaults", "seeds": seeds}
+    env = MudPitEnv(config=env_params.config)
+    algo = make_algorithm(str(meta.get("algorithm")), env, str(meta.get("variant", "full")), **config)
+    shapes = jax.eval_shape(algo.init, jax.random.PRNGKey(0), env_params)
+    devices = int(meta.get("devices", 1))  # a run split over devices saved (devices, seeds/device, ...)
+    lead = (devices, len(seeds) // devices) if devices > 1 else (len(seeds),)
+    template = jax.tree.map(lambda s: np.zeros((*lead, *s.shape), s.dtype), shapes)
+    identity = checkpoint.Identity(
+        algorithm=algo.name,
+        variant=str(meta.get("variant")),
+        config_hash=str(meta.get("config_hash")),
+        package_version=meta.get("package_version"),
+    )
+    state, _ = checkpoint.load(run_dir, template, identity)
+    params = jax.tree.map(lambda x: x.reshape((len(seeds), *x.shape[len(lead) :])), algo.policy_params(state))
+    return algo.policy, params, seeds, {**description, "meta": meta}
+
+
+def evaluate_run(run_dir, scenarios, reps: int = BOOTSTRAP_REPS) -> dict:
+    """The mean-action policy of every seed of a trained run on ``scenarios``, under the run's own MDP
+    (its EnvConfig, without heading noise)."""
+    env_params = env_params_for(scenarios, run_env_config(run_dir))
+    policy, params, seeds, description = load_run(run_dir, env_params)
+    meta = description.pop("meta")
+    res = evaluate(
+        env_params, policy, params, seeds, label=f"{meta['algorithm']}/{meta['variant']}", reps=reps
+    )
+    res["run"] = {
+        "dir": str(run_dir),
+        "algorithm": meta["algorithm"],
+        "variant": meta["variant"],
+        "config_hash": meta["config_hash"],
+        "iterations": meta.get("iterations"),
+        "env_steps_per_seed": meta.get("env_steps_per_seed"),
+        "episodes_per_seed": meta.get("episodes_per_seed"),
+        "description": "stored" if "assumed" not in description else description["assumed"],
+    }
+    return res
+
+
+def _run_metadata(run_dir: Path) -> dict:
+    if not checkpoint.exists(run_dir):
+        raise ValueError(f"{run_dir} holds no {checkpoint.METADATA}: not a `mudpit train` run directory")
+    return checkpoint.read_metadata(run_dir)
+
+
+def _seeds_from_log(run_dir: Path, n_seeds: int) -> list[int]:
+    try:
+        with np.load(run_dir / "episodes.npz", allow_pickle=False) as log:
+            column = log["seed"]
+    except (OSError, ValueError, KeyError) as err:
+        raise checkpoint.CheckpointError(f"episode log of {run_dir} is unreadable ({err})") from None
+    seeds = list(dict.fromkeys(int(s) for s in column))  # the order `mudpit train --seeds` gave
+    if len(seeds) != n_seeds:
+        raise checkpoint.CheckpointError(
+            f"{run_dir}: its checkpoint predates stored run descriptions and its log names the seeds "
+            f"{seeds} of its finished episodes, not all {n_seeds}: its seeds are unknown; train it again"
+        )
+    return seeds
+
+
+def run_env_config(run_dir) -> EnvConfig:
+    """The MDP a trained run was trained on, without heading noise (``EnvConfig()`` for old runs)."""
+    description = _run_metadata(Path(run_dir)).get("run") or {}
+    return evaluation_config(EnvConfig.from_dict(description.get("env", {})))
+
+
+def shipped_policy_error() -> ValueError:
+    return ValueError(
+        "no trained TAMPO policy ships with this version of mudpit yet: evaluate a run directory with "
+        "--run runs/NAME (from `mudpit train`) or a reference controller with --policy "
+        f"{{{','.join(REFERENCE_POLICIES)}}}"
+    )
+
+
+# ---- user-described pits ---------------------------------------------------------------------------------
+
+CSV_REQUIRED = ("mu_base", "b_m", "depth")
+CSV_OPTIONAL = ("a_m", "noise_seed", "id")
+
+
+def read_scenarios_csv(path, config: EnvConfig = EnvConfig()) -> tuple:
+    """The pits of a CSV file (columns mu_base, b_m, depth; optional a_m, noise_seed, id) as scenarios.
+
+    Every bad row is reported in one ``ValueError``, one line each: ``FILE:LINE: column = value: why``.
+    A pit must satisfy the terrain's constraints (positive depth and b_m, a_m >= b_m and a_m at or above
+    Eq. (4)'s traction bound 2 d / mu_base, mu_base +- A_perlin physical) and lie inside the envelope
+    the observation is normalised over (the paper's three sets): outside it a learned policy would see
+    inputs it never met in training, clipped."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            header = reader.fieldnames or []
+            rows = [(reader.line_num, row) for row in reader]
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise ValueError(f"{path}: cannot read it as CSV ({err})") from None
+    missing = [c for c in CSV_REQUIRED if c not in header]
+    unknown = [c for c in header if c not in CSV_REQUIRED + CSV_OPTIONAL]
+    if missing or unknown:
+        raise ValueError(
+            f"{path}: columns must be {', '.join(CSV_REQUIRED)} and optionally {', '.join(CSV_OPTIONAL)}; "
+            + "; ".join([f"missing {missing}"] * bool(missing) + [f"unknown {unknown}"] * bool(unknown))
+        )
+    if not rows:
+        raise ValueError(f"{path}: no pits (a header line, then one row per pit)")
+    bounds = scenario_observation_bounds(config)
+    errors, scenarios, line_of_id = [], [], {}
+    for line, row in rows:
+        problems, scenario = _scenario_of_row(row, bounds, bounds.r_max_m - config.obs_r_margin_m)
+        if scenario is not None and scenario.id in line_of_id:
+            why = f"repeats the id of line {line_of_id[scenario.id]}; give each pit its own id"
+            problems.append(("id", scenario.id, why))
+        errors += [f"{path}:{line}: {col} = {val!r}: {why}" for col, val, why in problems]
+        if not problems:
+            line_of_id[scenario.id] = line
+            scenarios.append(scenario)
+    if errors:
+        raise ValueError(f"{len(errors)} bad value(s) in {path}:\n" + "\n".join(errors))
+    return tuple(scenarios)
+
+
+def _scenario_of_row(row: dict, bounds, radial_bound_m: float) -> tuple[list, object]:
+    """(problems as (column, value, why), the scenario or None) of one CSV row."""
+    if None in row:
+        return [("(extra)", ",".join(row[None]), "more fields than the header has columns")], None
+    problems, values = [], {}
+    for col in ("mu_base", "b_m", "depth", "a_m", "noise_seed"):
+        text = (row.get(col) or "").strip()
+        if not text:
+            if col in CSV_REQUIRED:
+                problems.append((col, text, "missing"))
+            continue
+        try:
+            values[col] = int(text) if col == "noise_seed" else float(text)
+        except ValueError:
+            problems.append((col, text, "not an integer" if col == "noise_seed" else "not a number"))
+            continue
+        if not math.isfinite(values[col]):
+            problems.append((col, text, "not finite"))
+    if problems:
+        return problems, None
+    mu, b, d, a_m = values["mu_base"], values["b_m"], values["depth"], values.get("a_m")
+    checks = [
+        ("depth", lambda: check_pit_parameters(d, 1.0)),
+        ("b_m", lambda: check_pit_parameters(1.0, b)),
+        ("mu_base", lambda: check_mu_base(mu)),
+    ]
+    for col, check in checks:
+        try:
+            check()
+        except ValueError as err:
+            problems.append((col, row[col].strip(), str(err)))
+    if "noise_seed" in values and not 0 <= values["noise_seed"] < 2**31:
+        problems.append(("noise_seed", row["noise_seed"].strip(), "must lie in [0, 2^31)"))
+    if problems:
+        return problems, None
+    if a_m is not None and a_m < b:
+        problems.append(("a_m", row["a_m"].strip(), f"the long semi-axis must be >= b_m = {b} m"))
+    elif a_m is not None and a_m < 2.0 * d / mu * (1.0 - 1e-9):
+        bound = f"below Eq. (4)'s traction bound 2 d / mu_base = {2 * d / mu:.3f} m (wall too steep to climb)"
+        problems.append(("a_m", row["a_m"].strip(), bound))
+    envelope = (
+        ("depth", d, bounds.h_sink_max_m, "deeper than the deepest pit the observation is normalised for"),
+        ("b_m", 2 * d / b, bounds.g_c_max, "rim slope 2 d / b_m steeper than the observation's bound"),
+        ("b_m", b, radial_bound_m, "wider than the observation's radial bound"),
+        ("a_m", a_m or 0.0, radial_bound_m, "longer than the observation's radial bound"),
+    )
+    for col, value, limit, what in envelope:
+        if value > limit * (1.0 + 1e-9):
+            problems.append((col, row[col].strip(), f"{what} ({value:.3f} > {limit:.3f})"))
+    if problems:
+        return problems, None
+    # a_m = max(b_m, kappa_a 2 d / mu_base) (Eq. 4) reproduces a given a_m with kappa_a >= 1
+    kappa_a = max(1.0, a_m * mu / (2.0 * d)) if a_m is not None else 1.0
+    scenario = custom_scenario(mu, b, d, values.get("noise_seed", 0), kappa_a)
+    sid = (row.get("id") or "").strip() or scenario.id
+    return [], dataclasses.replace(scenario, id=sid, a_m=scenario.a_m if a_m is None else a_m)
+
+
+# ---- evaluation ------------------------------------------------------------------------------------------
+
+
+def scenarios_of(set_name: str | None = None, csv_path=None, config: EnvConfig = EnvConfig()) -> tuple:
+    if (set_name is None) == (csv_path is None):
+        raise ValueError("evaluate one scenario set (--set train|interp|extrap) or one --scenarios FILE.csv")
+    return scenario_set(set_name) if csv_path is None else read_scenarios_csv(csv_path, config)
+
+
+def evaluate(env_params, policy, policy_params, seeds, *, batched_params=True, label="", reps=BOOTSTRAP_REPS):
+    """Every seed of ``policy`` on every scenario of ``env_params``: the result dict of the module
+    docstring. ``policy_params`` has a leading seed axis when ``batched_params`` (a trained run);
+    otherwise it is shared and the seeds only key the policy's randomness (reference controllers)."""
+    t0 = time.perf_counter()
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+    metrics = jax.tree.map(np.asarray, _metrics(env_params, policy, policy_params, keys, batched_params))
+    return result(env_params, metrics, list(seeds), label, time.perf_counter() - t0, reps)
+
+
+def evaluate_ceiling(env_params, planner: CEMPlanner | None = None, reps=BOOTSTRAP_REPS) -> dict:
+    """The ceiling per scenario: the best of the manoeuvre family, the recovery heuristic (and the CEM
+    planner, expensive, when given) by :func:`~mudpit.experiments.calibrate.ceiling_of`'s rule; each
+    row is the chosen controller's episode, named in ``by``."""
+    t0 = time.perf_counter()
+    key = jax.random.PRNGKey(0)
+    parts = [
+        (
+            FAMILY_NAMES,
+            _metrics(env_params, ScriptedManoeuvre(), family(), jnp.stack([key] * len(FAMILY_NAMES)), True),
+        )
+    ]
+    parts.append((("heuristic",), _metrics(env_params, RecoveryHeuristic(), (), key[None], False)))
+    if planner is not None:
+        parts.append((("planner",), _metrics(env_params, planner, (), key[None], False)))
+    names = [n for part_names, _ in parts for n in part_names]
+    every = {k: np.concatenate([np.asarray(m[k]) for _, m in parts]) for k in parts[0][1]}
+    chosen = []
+    for s in range(env_params.n_scenarios):
+        per = {
+            name: {
+                "escaped": bool(every["success"][m, s]),
+                "escape_time_s": float(every["escape_time_s"][m, s]) if every["success"][m, s] else None,
+                "peak_climb_m": float(every["peak_climb_m"][m, s]),
+            }
+            for m, name in enumerate(names)
+        }
+        chosen.append(names.index(ceiling_of(per)["by"]))
+    best = {k: v[chosen, np.arange(env_params.n_scenarios)][None] for k, v in every.items()}
+    out = result(env_params, best, [0], "ceiling", time.perf_counter() - t0, reps)
+    for row, m in zip(out["episodes"], chosen, strict=True):
+        row["by"] = names[m]
+    return out
+
+
+def reference_policy(name: str):
+    """The policy of ``--policy heuristic|random`` (the ceiling is :func:`evaluate_ceiling`)."""
+    policies = {"heuristic": RecoveryHeuristic, "random": RandomPolicy}
+    if name not in policies:
+        raise ValueError(f"unknown reference policy {name!r}; valid: {', '.join(REFERENCE_POLICIES)}")
+    return policies[name]()
+
+
+def planner_option() -> CEMPlanner:
+    """The planner the ceiling adds with ``--planner``: calibration's confirmation settings."""
+    return CONFIRM_PLANNER
+
+
+# ---- figures across episodes and seeds -------------------------------------------------------------------
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return round(x, 6) if math.isfinite(x) else None
+
+
+def seed_summary(success, escape_time_s, returns, tiers) -> dict:
+    """S.R. (%), A.E.T. (s, over successful episodes only; None without one), A.C.R. and S.R. per tier
+    of one seed's episodes (arrays over the scenarios)."""
+    success = np.asarray(success, bool)
+    tiers = np.asarray(tiers)
+    return {
+        "sr_pct": _finite(100.0 * np.mean(success)),
+        "aet_s": _finite(np.mean(np.asarray(escape_time_s)[success])) if success.any() else None,
+        "acr": _finite(np.mean(returns)),
+        "successes": int(success.sum()),
+        "sr_by_tier_pct": {
+            t: _finite(100.0 * np.mean(success[tiers == t])) for t in TIERS if np.any(tiers == t)
+        },
+    }
+
+
+def mean_std(values) -> dict:
+    """Mean +- std across seeds as the paper prints them. The std is the sample std (ddof 1): the seeds
+    are a sample of what a new training seed gives. Seeds without a value (no success: no A.E.T.) are
+    left out and counted in ``n``; std is None below two values."""
+    x = np.asarray([v for v in values if v is not None], float)
+    return {
+        "mean": _finite(x.mean()) if x.size else None,
+        "std": _finite(x.std(ddof=1)) if x.size > 1 else None,
+        "n": int(x.size),
+    }
+
+
+def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, reps: int) -> dict:
+    """The result dict from (seeds, scenarios) figures."""
+    scenarios = env_params.bank.scenarios
+    tiers = [s.tier for s in scenarios]
+    episodes = [
+        {
+            "seed": seed,
+            "scenario": sc.id,
+            "success": bool(metrics["success"][i, j]),
+            "escape_time_s": _finite(metrics["escape_time_s"][i, j]),
+            "return": _finite(metrics["return"][i, j]),
+            "peak_climb_m": _finite(metrics["peak_climb_m"][i, j]),
+            "failed": bool(metrics["failed"][i, j]),
+            "steps": int(metrics["steps"][i, j]),
+            "mean_adhesion": _finite(metrics["mean_adhesion"][i, j]),
+            "dwell": {z: _finite(metrics["dwell"][i, j, k]) for k, z in enumerate(ZONES)},
+        }
+        for i, seed in enumerate(seeds)
+        for j, sc in enumerate(scenarios)
+    ]
+    per_seed = [
+        {
+            "seed": seed,
+            **seed_summary(metrics["success"][i], metrics["escape_time_s"][i], metrics["return"][i], tiers),
+        }
+        for i, seed in enumerate(seeds)
+    ]
+    aggregate = {k: mean_std([p[k] for p in per_seed]) for k in ("sr_pct", "aet_s", "acr")}
+    aggregate["sr_by_tier_pct"] = {
+        t: mean_std([p["sr_by_tier_pct"][t] for p in per_seed]) for t in per_seed[0]["sr_by_tier_pct"]
+    }
+    out = {
+        "format": RESULT_FORMAT,
+        "policy": label,
+        "set": ",".join(sorted({s.set for s in scenarios})),
+        "seeds": seeds,
+        "env_config": env_params.config.to_dict(),
+        "scenarios": [
+            {
+                k: getattr(s, k)
+                for k in ("id", "mu_base", "b_m", "a_m", "depth", "noise_seed", "difficulty", "tier")
+            }
+            for s in scenarios
+        ],
+        "episodes": episodes,
+        "per_seed": per_seed,
+        "aggregate": aggregate,
+        "wall_s": round(wall_s, 2),
+    }
+    out["intervals"] = intervals(out, reps) if reps else None
+    return out
+
+
+def score_matrix(res: dict, score: str) -> np.ndarray:
+    """(seeds, scenarios) matrix of one of :data:`SCORES` from a result dict."""
+    if score not in SCORES:
+        raise ValueError(f"unknown score {score!r}; valid: {', '.join(SCORES)}")
+    depth = {s["id"]: s["depth"] for s in res["scenarios"]}
+    index = {sid: j for j, sid in enumerate(depth)}
+    m = np.full((len(res["seeds"]), len(depth)), np.nan)
+    seed_row = {s: i for i, s in enumerate(res["seeds"])}
+    for e in res["episodes"]:
+        value = {
+            "success": float(e["success"]),
+            "climb_fraction": (e["peak_climb_m"] or 0.0) / depth[e["scenario"]],
+            "return": e["return"] if e["return"] is not None else np.nan,
+        }[score]
+        m[seed_row[e["seed"]], index[e["scenario"]]] = value
+    return m
+
+
+def _rliable():
+    try:
+        from rliable import library, metrics
+    except ImportError:
+        raise ImportError("interval estimates need rliable: pip install 'mudpit[eval]'") from None
+    return library, metrics
+
+
+@contextlib.contextmanager
+def _global_numpy_seed(seed: int):
+    """rliable 1.2.0's stratified bootstraps draw their indices from NumPy's global generator (their
+    ``random_state`` argument is ignored there), so a reproducible interval needs that generator seeded;
+    the caller's global state is restored afterwards."""
+    saved = np.random.get_state()  # noqa: NPY002 (the global generator is what rliable draws from)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+
+
+def intervals(res: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
+    """Mean and IQM of each of :data:`SCORES` with 95 % stratified-bootstrap CIs over the seeds
+    (rliable; scenarios are the tasks): {score: {"mean": [lo, point, hi], "iqm": [...]}}."""
+    library, metrics = _rliable()
+    aggregate = lambda x: np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])  # noqa: E731
+    out = {}
+    for score in SCORES:
+        with _global_numpy_seed(seed):
+            point, ci = library.get_interval_estimates({"x": score_matrix(res, score)}, aggregate, reps=reps)
+        out[score] = {
+            name: [_finite(ci["x"][0, k]), _finite(point["x"][k]), _finite(ci["x"][1, k])]
+            for k, name in enumerate(("mean", "iqm"))
+        }
+    return out
+
+
+def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
+    """P(A > B) of each of :data:`SCORES`, rliable's probability of improvement (per scenario the
+    Mann-Whitney probability that a seed of A beats a seed of B, ties counting half, averaged over the
+    scenarios) with its 95 % stratified-bootstrap CI: {score: [lo, point, hi]}. Both results must
+    cover the same scenarios."""
+    ids_a = [s["id"] for s in run_a_results["scenarios"]]
+    ids_b = [s["id"] for s in run_b_results["scenarios"]]
+    if ids_a != ids_b:
+        raise ValueError(
+            f"compare needs results on the same scenarios ({len(ids_a)} vs {len(ids_b)} scenarios, "
+            "or in another order)"
+        )
+    library, metrics = _rliable()
+    out = {}
+    for score in SCORES:
+        pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
+        with _global_numpy_seed(seed):
+            point, ci = library.get_interval_estimates(
+                {"ab": pair}, metrics.probability_of_improvement, reps=reps
+            )
+        out[score] = [
+            _finite(np.ravel(ci["ab"])[0]),
+            _finite(np.ravel(point["ab"])[0]),
+            _finite(np.ravel(ci["ab"])[1]),
+        ]
+    return out
+
+
+def env_params_for(scenarios, config: EnvConfig):
+    """The bank of ``scenarios`` under a test MDP: no heading noise, one settled start per scenario."""
+    return make_params(scenarios, evaluation_config(config), heading_samples=1)
