@@ -17,10 +17,13 @@ from mudpit.experiments import evaluate as ev
 from mudpit.experiments.train import make_algorithm, train
 from mudpit.terrain.scenarios import tier_thresholds
 
-#: One short MDP for everything here (3.2 s episodes): the shallow narrow pit is escaped in it, the
-#: deep one is not.
+#: The reference controllers' MDP (3.2 s episodes): the shallow narrow pit is escaped in it, the deep one
+#: is not.
 T_MAX = 32
 PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n0.37,3.3,0.70,deep\n"
+#: The tiny run is tests/experiments/test_train.py's (same MDP, config, seed count and chunks), so the
+#: two modules share its compiled training programs: T_max 16, 4 iterations of 8 envs x 16 steps.
+RUN_T_MAX, RUN_EPISODES, RUN_CHUNK = 16, 32, 2
 TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
 SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
 REPS = 200
@@ -48,11 +51,11 @@ def pit_params(pits):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    """Two seeds of TAMPO, four iterations of 8 envs x 16 steps (every env ends two episodes)."""
-    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=T_MAX))
+    """Two seeds of TAMPO, listed out of order, with checkpoint and log on disk."""
+    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
     algo = make_algorithm("tampo", env, **SMALL)
     out = tmp_path_factory.mktemp("run")
-    train(algo, env.default_params, (3, 1), episodes=16, out=out, show_progress=False)
+    train(algo, env.default_params, (3, 1), RUN_EPISODES, out, RUN_CHUNK, show_progress=False)
     return out, algo, env.default_params
 
 
@@ -218,18 +221,18 @@ def test_trained_run_through_the_cli(tiny_run, pits_csv, tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     assert res == json.loads(out_file.read_text())
     assert res["seeds"] == [3, 1] and res["set"] == "custom" and res["run"]["description"] == "stored"
-    assert res["env_config"]["t_max"] == T_MAX and res["env_config"]["heading_noise_rad"] == 0.0
+    assert res["env_config"]["t_max"] == RUN_T_MAX and res["env_config"]["heading_noise_rad"] == 0.0
     assert [(e["seed"], e["scenario"]) for e in res["episodes"]] == [
         (s, p) for s in (3, 1) for p in ("shallow", "mid", "deep")
     ]
     for e in res["episodes"]:
-        assert 1 <= e["steps"] <= T_MAX and sum(e["dwell"].values()) == pytest.approx(1.0, abs=1e-5)
+        assert 1 <= e["steps"] <= RUN_T_MAX and sum(e["dwell"].values()) == pytest.approx(1.0, abs=1e-5)
         assert (e["escape_time_s"] is not None) == e["success"]
     assert [p["seed"] for p in res["per_seed"]] == [3, 1] and res["aggregate"]["sr_pct"]["n"] == 2
     assert set(res["intervals"]) == set(ev.SCORES)
 
     # the loaded weights are each seed's actor in the checkpoint, in the run's seed order
-    env_params = ev.env_params_for(ev.read_scenarios_csv(pits_csv), EnvConfig(t_max=T_MAX))
+    env_params = ev.env_params_for(ev.read_scenarios_csv(pits_csv), EnvConfig(t_max=RUN_T_MAX))
     _, params, seeds, _ = ev.load_run(run_dir, env_params)
     template = jax.tree.map(
         lambda *x: np.stack(x), *[algo.init(jax.random.PRNGKey(s), train_params) for s in (3, 1)]
