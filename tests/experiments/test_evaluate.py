@@ -14,6 +14,7 @@ from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments import evaluate as ev
+from mudpit.experiments import seed_statistics as st
 from mudpit.experiments.train import make_algorithm, train
 from mudpit.terrain.scenarios import tier_thresholds
 
@@ -103,19 +104,19 @@ def test_seed_summary_aet_over_successes_only_and_per_tier():
     times = [10.0, np.nan, 20.0, np.nan, 30.0, np.nan]
     returns = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     tiers = ["easy", "easy", "medium", "medium", "hard", "hard"]
-    s = ev.seed_summary(success, times, returns, tiers)
+    s = st.seed_summary(success, times, returns, tiers)
     assert s["sr_pct"] == pytest.approx(50.0) and s["aet_s"] == pytest.approx(20.0)
     assert s["acr"] == pytest.approx(3.5) and s["successes"] == 3
     assert s["sr_by_tier_pct"] == {"easy": 50.0, "medium": 50.0, "hard": 50.0}
-    none = ev.seed_summary([False, False], [np.nan, np.nan], [0.0, 0.0], ["hard", "hard"])
+    none = st.seed_summary([False, False], [np.nan, np.nan], [0.0, 0.0], ["hard", "hard"])
     assert none["aet_s"] is None and list(none["sr_by_tier_pct"]) == ["hard"]
 
 
 def test_mean_std_is_the_sample_std_and_skips_missing_values():
-    assert ev.mean_std([50.0, 60.0, 70.0]) == {"mean": 60.0, "std": 10.0, "n": 3}
-    assert ev.mean_std([12.0, None, 14.0]) == {"mean": 13.0, "std": pytest.approx(np.sqrt(2.0)), "n": 2}
-    assert ev.mean_std([42.0]) == {"mean": 42.0, "std": None, "n": 1}
-    assert ev.mean_std([None]) == {"mean": None, "std": None, "n": 0}
+    assert st.mean_std([50.0, 60.0, 70.0]) == {"mean": 60.0, "std": 10.0, "n": 3}
+    assert st.mean_std([12.0, None, 14.0]) == {"mean": 13.0, "std": pytest.approx(np.sqrt(2.0)), "n": 2}
+    assert st.mean_std([42.0]) == {"mean": 42.0, "std": None, "n": 1}
+    assert st.mean_std([None]) == {"mean": None, "std": None, "n": 0}
 
 
 def test_tiers_are_the_extrapolation_terciles(pits):
@@ -146,15 +147,15 @@ def test_intervals_and_probability_of_improvement():
     rng = np.random.default_rng(0)
     low = fake_result(rng.uniform(0.0, 0.4, (5, 6)))
     high = fake_result(rng.uniform(0.6, 1.0, (5, 6)))
-    p = ev.compare(high, low, reps=REPS)
+    p = st.compare(high, low, reps=REPS)
     assert p["success"] == [1.0, 1.0, 1.0] and p["climb_fraction"][1] == 1.0
-    assert ev.compare(low, high, reps=REPS)["return"][1] == 0.0
-    assert ev.compare(low, low, reps=REPS)["climb_fraction"][1] == pytest.approx(0.5)
-    ci = ev.intervals(high, reps=REPS)["climb_fraction"]["mean"]
-    assert ci[0] <= ci[1] <= ci[2] and ci[1] == pytest.approx(ev.score_matrix(high, "climb_fraction").mean())
-    assert ev.intervals(high, reps=REPS) == ev.intervals(high, reps=REPS)  # deterministic given its seed
+    assert st.compare(low, high, reps=REPS)["return"][1] == 0.0
+    assert st.compare(low, low, reps=REPS)["climb_fraction"][1] == pytest.approx(0.5)
+    ci = st.intervals(high, reps=REPS)["climb_fraction"]["mean"]
+    assert ci[0] <= ci[1] <= ci[2] and ci[1] == pytest.approx(st.score_matrix(high, "climb_fraction").mean())
+    assert st.intervals(high, reps=REPS) == st.intervals(high, reps=REPS)  # deterministic given its seed
     with pytest.raises(ValueError, match="same scenarios"):
-        ev.compare(high, fake_result(np.ones((5, 4))))
+        st.compare(high, fake_result(np.ones((5, 4))))
 
 
 # ---- pits a user describes ------------------------------------------------------------------------------
@@ -229,14 +230,14 @@ def test_trained_run_through_the_cli(tiny_run, pits_csv, tmp_path, capsys):
         assert 1 <= e["steps"] <= RUN_T_MAX and sum(e["dwell"].values()) == pytest.approx(1.0, abs=1e-5)
         assert (e["escape_time_s"] is not None) == e["success"]
     assert [p["seed"] for p in res["per_seed"]] == [3, 1] and res["aggregate"]["sr_pct"]["n"] == 2
-    assert set(res["intervals"]) == set(ev.SCORES)
+    assert set(res["intervals"]) == set(st.SCORES)
 
     # the loaded weights are each seed's actor in the checkpoint, in the run's seed order
     env_params = ev.env_params_for(ev.read_scenarios_csv(pits_csv), EnvConfig(t_max=RUN_T_MAX))
-    _, params, seeds, _ = ev.load_run(run_dir, env_params)
-    template = jax.tree.map(
-        lambda *x: np.stack(x), *[algo.init(jax.random.PRNGKey(s), train_params) for s in (3, 1)]
-    )
+    loaded = ev.load_run(run_dir, env_params)
+    params, seeds = loaded.params, loaded.seeds
+    shapes = jax.eval_shape(algo.init, jax.random.PRNGKey(0), train_params)
+    template = jax.tree.map(lambda x: np.zeros((2, *x.shape), x.dtype), shapes)
     meta = json.loads((run_dir / checkpoint.METADATA).read_text())
     identity = checkpoint.Identity(
         **{k: meta[k] for k in ("algorithm", "variant", "config_hash", "package_version")}
@@ -247,7 +248,7 @@ def test_trained_run_through_the_cli(tiny_run, pits_csv, tmp_path, capsys):
         np.testing.assert_array_equal(a, b)
 
     # the table on the terminal
-    assert main(argv) == 0
+    assert main([*argv[:-2], "--reps", "0"]) == 0
     table = capsys.readouterr().out
     assert "mean +- std" in table and "S.R. hard %" in table
 
@@ -313,7 +314,7 @@ def test_ceiling_is_at_least_every_controller_in_it(pit_params, heuristic_result
         assert c["by"] in (*ev.FAMILY_NAMES, "heuristic")
         if c["success"] and h["success"]:
             assert c["escape_time_s"] <= h["escape_time_s"]
-    assert ev.compare(ceiling, heuristic_result, reps=REPS)["climb_fraction"][1] >= 0.5
+    assert st.compare(ceiling, heuristic_result, reps=REPS)["climb_fraction"][1] >= 0.5
 
 
 def test_random_policy_seeds_differ(pit_params):

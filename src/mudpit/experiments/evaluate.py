@@ -15,13 +15,15 @@ The result (:func:`evaluate`) is one JSON-able dict per (policy, set), the form 
 * ``per_seed``: S.R. (%), A.E.T. (s, successes only), A.C.R. (mean return), S.R. per difficulty tier;
 * ``aggregate``: those across seeds as mean +- sample std (docs/design.md §6);
 * ``intervals``: rliable's stratified-bootstrap confidence intervals of the mean and the IQM of each
-  score (``mudpit[eval]``); :func:`compare` gives the probability of improvement of one result over
-  another on the same scenarios.
+  score (``mudpit[eval]``).
+
+The figures across episodes and seeds live in :mod:`mudpit.experiments.seed_statistics`, which reads
+only these dicts: its ``compare(a, b)`` gives the probability of improvement of one result over another
+on the same scenarios.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import functools
@@ -43,18 +45,20 @@ from mudpit.env.observation import scenario_observation_bounds
 from mudpit.experiments import checkpoint
 from mudpit.experiments.calibrate import CONFIRM_PLANNER, ceiling_of
 from mudpit.experiments.rollout import run_episodes
+from mudpit.experiments.seed_statistics import (
+    BOOTSTRAP_REPS,
+    finite_or_none,
+    intervals,
+    mean_std,
+    seed_summary,
+)
 from mudpit.experiments.train import make_algorithm
 from mudpit.terrain.adhesion import check_mu_base
 from mudpit.terrain.pit import check_pit_parameters
-from mudpit.terrain.scenarios import TIERS, custom_scenario, scenario_set
+from mudpit.terrain.scenarios import custom_scenario, scenario_set
 
 RESULT_FORMAT = 1
 REFERENCE_POLICIES = ("heuristic", "ceiling", "random")
-#: Per-scenario scores the interval estimates and :func:`compare` use: success (0/1; its mean is the
-#: S.R.), the peak climb as a fraction of the depth (1 where escaped: a normalised score in [0, 1] that
-#: also ranks the failures), and the return.
-SCORES = ("success", "climb_fraction", "return")
-BOOTSTRAP_REPS = 2000
 
 
 # ---- one episode's figures -------------------------------------------------------------------------------
@@ -106,8 +110,19 @@ def evaluation_config(config: EnvConfig) -> EnvConfig:
     return dataclasses.replace(config, heading_noise_rad=0.0)
 
 
-def load_run(run_dir, env_params) -> tuple[object, object, list[int], dict]:
-    """(policy, seed-stacked policy params, seeds, description) of a ``mudpit train`` directory.
+@dataclasses.dataclass(frozen=True)
+class TrainedRun:
+    """A run directory's deterministic policy: the static actor and every seed's weights."""
+
+    policy: object  # an ActorPolicy (static, hashable)
+    params: object  # the actor's params, leaves (seeds, ...)
+    seeds: list[int]
+    meta: dict  # checkpoint.json
+    description_stored: bool  # False: an older checkpoint, read as `mudpit train` writes it
+
+
+def load_run(run_dir, env_params) -> TrainedRun:
+    """The mean-action policy of every seed of a ``mudpit train`` directory.
 
     The run is rebuilt from the description its checkpoint carries (its hash is checked against the
     checkpoint identity); a checkpoint written before descriptions were stored is read as
@@ -126,7 +141,6 @@ def load_run(run_dir, env_params) -> tuple[object, object, list[int], dict]:
         seeds, config = list(description["seeds"]), description["config"]
     else:
         seeds, config = _seeds_from_log(run_dir, len(meta.get("episodes_per_seed", []))), {}
-        description = {"algorithm": meta.get("algorithm"), "assumed": "mudpit train defaults", "seeds": seeds}
     env = MudPitEnv(config=env_params.config)
     algo = make_algorithm(str(meta.get("algorithm")), env, str(meta.get("variant", "full")), **config)
     shapes = jax.eval_shape(algo.init, jax.random.PRNGKey(0), env_params)
@@ -141,27 +155,21 @@ def load_run(run_dir, env_params) -> tuple[object, object, list[int], dict]:
     )
     state, _ = checkpoint.load(run_dir, template, identity)
     params = jax.tree.map(lambda x: x.reshape((len(seeds), *x.shape[len(lead) :])), algo.policy_params(state))
-    return algo.policy, params, seeds, {**description, "meta": meta}
+    return TrainedRun(algo.policy, params, seeds, meta, description is not None)
 
 
 def evaluate_run(run_dir, scenarios, reps: int = BOOTSTRAP_REPS) -> dict:
     """The mean-action policy of every seed of a trained run on ``scenarios``, under the run's own MDP
     (its EnvConfig, without heading noise)."""
     env_params = env_params_for(scenarios, run_env_config(run_dir))
-    policy, params, seeds, description = load_run(run_dir, env_params)
-    meta = description.pop("meta")
-    res = evaluate(
-        env_params, policy, params, seeds, label=f"{meta['algorithm']}/{meta['variant']}", reps=reps
-    )
+    run = load_run(run_dir, env_params)
+    label = f"{run.meta['algorithm']}/{run.meta['variant']}"
+    res = evaluate(env_params, run.policy, run.params, run.seeds, label=label, reps=reps)
+    keys = ("algorithm", "variant", "config_hash", "iterations", "env_steps_per_seed", "episodes_per_seed")
     res["run"] = {
         "dir": str(run_dir),
-        "algorithm": meta["algorithm"],
-        "variant": meta["variant"],
-        "config_hash": meta["config_hash"],
-        "iterations": meta.get("iterations"),
-        "env_steps_per_seed": meta.get("env_steps_per_seed"),
-        "episodes_per_seed": meta.get("episodes_per_seed"),
-        "description": "stored" if "assumed" not in description else description["assumed"],
+        **{k: run.meta.get(k) for k in keys},
+        "description": "stored" if run.description_stored else "assumed: mudpit train defaults",
     }
     return res
 
@@ -373,42 +381,6 @@ def planner_option() -> CEMPlanner:
     return CONFIRM_PLANNER
 
 
-# ---- figures across episodes and seeds -------------------------------------------------------------------
-
-
-def _finite(x) -> float | None:
-    x = float(x)
-    return round(x, 6) if math.isfinite(x) else None
-
-
-def seed_summary(success, escape_time_s, returns, tiers) -> dict:
-    """S.R. (%), A.E.T. (s, over successful episodes only; None without one), A.C.R. and S.R. per tier
-    of one seed's episodes (arrays over the scenarios)."""
-    success = np.asarray(success, bool)
-    tiers = np.asarray(tiers)
-    return {
-        "sr_pct": _finite(100.0 * np.mean(success)),
-        "aet_s": _finite(np.mean(np.asarray(escape_time_s)[success])) if success.any() else None,
-        "acr": _finite(np.mean(returns)),
-        "successes": int(success.sum()),
-        "sr_by_tier_pct": {
-            t: _finite(100.0 * np.mean(success[tiers == t])) for t in TIERS if np.any(tiers == t)
-        },
-    }
-
-
-def mean_std(values) -> dict:
-    """Mean +- std across seeds as the paper prints them. The std is the sample std (ddof 1): the seeds
-    are a sample of what a new training seed gives. Seeds without a value (no success: no A.E.T.) are
-    left out and counted in ``n``; std is None below two values."""
-    x = np.asarray([v for v in values if v is not None], float)
-    return {
-        "mean": _finite(x.mean()) if x.size else None,
-        "std": _finite(x.std(ddof=1)) if x.size > 1 else None,
-        "n": int(x.size),
-    }
-
-
 def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, reps: int) -> dict:
     """The result dict from (seeds, scenarios) figures."""
     scenarios = env_params.bank.scenarios
@@ -418,13 +390,13 @@ def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, re
             "seed": seed,
             "scenario": sc.id,
             "success": bool(metrics["success"][i, j]),
-            "escape_time_s": _finite(metrics["escape_time_s"][i, j]),
-            "return": _finite(metrics["return"][i, j]),
-            "peak_climb_m": _finite(metrics["peak_climb_m"][i, j]),
+            "escape_time_s": finite_or_none(metrics["escape_time_s"][i, j]),
+            "return": finite_or_none(metrics["return"][i, j]),
+            "peak_climb_m": finite_or_none(metrics["peak_climb_m"][i, j]),
             "failed": bool(metrics["failed"][i, j]),
             "steps": int(metrics["steps"][i, j]),
-            "mean_adhesion": _finite(metrics["mean_adhesion"][i, j]),
-            "dwell": {z: _finite(metrics["dwell"][i, j, k]) for k, z in enumerate(ZONES)},
+            "mean_adhesion": finite_or_none(metrics["mean_adhesion"][i, j]),
+            "dwell": {z: finite_or_none(metrics["dwell"][i, j, k]) for k, z in enumerate(ZONES)},
         }
         for i, seed in enumerate(seeds)
         for j, sc in enumerate(scenarios)
@@ -459,89 +431,6 @@ def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, re
         "wall_s": round(wall_s, 2),
     }
     out["intervals"] = intervals(out, reps) if reps else None
-    return out
-
-
-def score_matrix(res: dict, score: str) -> np.ndarray:
-    """(seeds, scenarios) matrix of one of :data:`SCORES` from a result dict."""
-    if score not in SCORES:
-        raise ValueError(f"unknown score {score!r}; valid: {', '.join(SCORES)}")
-    depth = {s["id"]: s["depth"] for s in res["scenarios"]}
-    index = {sid: j for j, sid in enumerate(depth)}
-    m = np.full((len(res["seeds"]), len(depth)), np.nan)
-    seed_row = {s: i for i, s in enumerate(res["seeds"])}
-    for e in res["episodes"]:
-        value = {
-            "success": float(e["success"]),
-            "climb_fraction": (e["peak_climb_m"] or 0.0) / depth[e["scenario"]],
-            "return": e["return"] if e["return"] is not None else np.nan,
-        }[score]
-        m[seed_row[e["seed"]], index[e["scenario"]]] = value
-    return m
-
-
-def _rliable():
-    try:
-        from rliable import library, metrics
-    except ImportError:
-        raise ImportError("interval estimates need rliable: pip install 'mudpit[eval]'") from None
-    return library, metrics
-
-
-@contextlib.contextmanager
-def _global_numpy_seed(seed: int):
-    """rliable 1.2.0's stratified bootstraps draw their indices from NumPy's global generator (their
-    ``random_state`` argument is ignored there), so a reproducible interval needs that generator seeded;
-    the caller's global state is restored afterwards."""
-    saved = np.random.get_state()  # noqa: NPY002 (the global generator is what rliable draws from)
-    np.random.seed(seed)  # noqa: NPY002
-    try:
-        yield
-    finally:
-        np.random.set_state(saved)  # noqa: NPY002
-
-
-def intervals(res: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
-    """Mean and IQM of each of :data:`SCORES` with 95 % stratified-bootstrap CIs over the seeds
-    (rliable; scenarios are the tasks): {score: {"mean": [lo, point, hi], "iqm": [...]}}."""
-    library, metrics = _rliable()
-    aggregate = lambda x: np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])  # noqa: E731
-    out = {}
-    for score in SCORES:
-        with _global_numpy_seed(seed):
-            point, ci = library.get_interval_estimates({"x": score_matrix(res, score)}, aggregate, reps=reps)
-        out[score] = {
-            name: [_finite(ci["x"][0, k]), _finite(point["x"][k]), _finite(ci["x"][1, k])]
-            for k, name in enumerate(("mean", "iqm"))
-        }
-    return out
-
-
-def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
-    """P(A > B) of each of :data:`SCORES`, rliable's probability of improvement (per scenario the
-    Mann-Whitney probability that a seed of A beats a seed of B, ties counting half, averaged over the
-    scenarios) with its 95 % stratified-bootstrap CI: {score: [lo, point, hi]}. Both results must
-    cover the same scenarios."""
-    ids_a = [s["id"] for s in run_a_results["scenarios"]]
-    ids_b = [s["id"] for s in run_b_results["scenarios"]]
-    if ids_a != ids_b:
-        raise ValueError(
-            f"compare needs results on the same scenarios ({len(ids_a)} vs {len(ids_b)} scenarios, "
-            "or in another order)"
-        )
-    library, metrics = _rliable()
-    out = {}
-    for score in SCORES:
-        pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
-        with _global_numpy_seed(seed):
-            point, ci = library.get_interval_estimates(
-                {"ab": pair}, metrics.probability_of_improvement, reps=reps
-            )
-        out[score] = [
-            _finite(np.ravel(ci["ab"])[0]),
-            _finite(np.ravel(point["ab"])[0]),
-            _finite(np.ravel(ci["ab"])[1]),
-        ]
     return out
 
 
