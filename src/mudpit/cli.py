@@ -334,7 +334,7 @@ def _cmd_evaluate(args) -> int:
         if args.run:
             res = ev.evaluate_run(args.run, scenarios, reps=args.reps)
         elif args.policy == "ceiling":
-            planner = ev.planner_option() if args.planner else None
+            planner = ev.CEILING_PLANNER if args.planner else None
             res = ev.evaluate_ceiling(ev.env_params_for(scenarios, config), planner, reps=args.reps)
         else:
             seeds = (

@@ -143,6 +143,15 @@ def fake_result(scores: np.ndarray) -> dict:
     }  # fmt: skip
 
 
+def test_probability_of_improvement_is_rliables():
+    from rliable import metrics
+
+    rng = np.random.default_rng(1)
+    x, y = rng.integers(0, 3, (5, 7)).astype(float), rng.integers(0, 3, (4, 7)).astype(float)  # with ties
+    y[:, 0] = x[:4, 0] = x[4, 0] = 1.0  # a task where both are equal everywhere
+    assert st.probability_of_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))
+
+
 def test_intervals_and_probability_of_improvement():
     rng = np.random.default_rng(0)
     low = fake_result(rng.uniform(0.0, 0.4, (5, 6)))
@@ -154,6 +163,8 @@ def test_intervals_and_probability_of_improvement():
     ci = st.intervals(high, reps=REPS)["climb_fraction"]["mean"]
     assert ci[0] <= ci[1] <= ci[2] and ci[1] == pytest.approx(st.score_matrix(high, "climb_fraction").mean())
     assert st.intervals(high, reps=REPS) == st.intervals(high, reps=REPS)  # deterministic given its seed
+    with pytest.raises(ValueError, match="replications"):
+        st.intervals(high, reps=-1)
     with pytest.raises(ValueError, match="same scenarios"):
         st.compare(high, fake_result(np.ones((5, 4))))
 

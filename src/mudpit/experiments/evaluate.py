@@ -59,6 +59,9 @@ from mudpit.terrain.scenarios import custom_scenario, scenario_set
 
 RESULT_FORMAT = 1
 REFERENCE_POLICIES = ("heuristic", "ceiling", "random")
+#: The planner ``--planner`` adds to the ceiling: the calibration's confirmation settings, about two
+#: minutes per scenario-episode on a shared 2-core CPU, so it is an option.
+CEILING_PLANNER = CONFIRM_PLANNER
 
 
 # ---- one episode's figures -------------------------------------------------------------------------------
@@ -339,13 +342,11 @@ def evaluate_ceiling(env_params, planner: CEMPlanner | None = None, reps=BOOTSTR
     row is the chosen controller's episode, named in ``by``."""
     t0 = time.perf_counter()
     key = jax.random.PRNGKey(0)
+    family_keys = jnp.stack([key] * len(FAMILY_NAMES))
     parts = [
-        (
-            FAMILY_NAMES,
-            _metrics(env_params, ScriptedManoeuvre(), family(), jnp.stack([key] * len(FAMILY_NAMES)), True),
-        )
+        (FAMILY_NAMES, _metrics(env_params, ScriptedManoeuvre(), family(), family_keys, True)),
+        (("heuristic",), _metrics(env_params, RecoveryHeuristic(), (), key[None], False)),
     ]
-    parts.append((("heuristic",), _metrics(env_params, RecoveryHeuristic(), (), key[None], False)))
     if planner is not None:
         parts.append((("planner",), _metrics(env_params, planner, (), key[None], False)))
     names = [n for part_names, _ in parts for n in part_names]
@@ -374,11 +375,6 @@ def reference_policy(name: str):
     if name not in policies:
         raise ValueError(f"unknown reference policy {name!r}; valid: {', '.join(REFERENCE_POLICIES)}")
     return policies[name]()
-
-
-def planner_option() -> CEMPlanner:
-    """The planner the ceiling adds with ``--planner``: calibration's confirmation settings."""
-    return CONFIRM_PLANNER
 
 
 def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, reps: int) -> dict:
@@ -430,7 +426,7 @@ def result(env_params, metrics: dict, seeds: list, label: str, wall_s: float, re
         "aggregate": aggregate,
         "wall_s": round(wall_s, 2),
     }
-    out["intervals"] = intervals(out, reps) if reps else None
+    out["intervals"] = intervals(out, reps) if reps != 0 else None
     return out
 
 

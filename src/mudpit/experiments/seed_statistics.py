@@ -72,7 +72,9 @@ def score_matrix(res: dict, score: str) -> np.ndarray:
     return m
 
 
-def _rliable():
+def _rliable(reps: int):
+    if not (isinstance(reps, int) and reps >= 1):
+        raise ValueError(f"bootstrap replications must be an integer >= 1, got {reps!r}")
     try:
         from rliable import library, metrics
     except ImportError:
@@ -96,7 +98,7 @@ def _global_numpy_seed(seed: int):
 def intervals(res: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
     """Mean and IQM of each of :data:`SCORES` with 95 % stratified-bootstrap CIs over the seeds
     (rliable; scenarios are the tasks): {score: {"mean": [lo, point, hi], "iqm": [...]}}."""
-    library, metrics = _rliable()
+    library, metrics = _rliable(reps)
     aggregate = lambda x: np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])  # noqa: E731
     out = {}
     for score in SCORES:
@@ -113,11 +115,19 @@ def intervals(res: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
     return out
 
 
+def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """P(X > Y) averaged over the tasks (columns), ties counting half: rliable's
+    ``metrics.probability_of_improvement`` (Mann-Whitney U / (n_x n_y) per task), vectorised. rliable's
+    calls scipy once per task and bootstrap replicate, minutes for a 96-scenario set."""
+    x, y = scores_x[:, None, :], scores_y[None, :, :]
+    return float(np.mean(np.mean(x > y, axis=(0, 1)) + 0.5 * np.mean(x == y, axis=(0, 1))))
+
+
 def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
-    """P(A > B) of each of :data:`SCORES`, rliable's probability of improvement (per scenario the
-    Mann-Whitney probability that a seed of A beats a seed of B, ties counting half, averaged over the
-    scenarios) with its 95 % stratified-bootstrap CI: {score: [lo, point, hi]}. Both results must
-    cover the same scenarios."""
+    """P(A > B) of each of :data:`SCORES`: the probability of improvement (per scenario the probability
+    that a seed of A beats a seed of B, ties counting half, averaged over the scenarios) with its 95 %
+    stratified-bootstrap CI (rliable): {score: [lo, point, hi]}. Both results must cover the same
+    scenarios."""
     ids_a = [s["id"] for s in run_a_results["scenarios"]]
     ids_b = [s["id"] for s in run_b_results["scenarios"]]
     if ids_a != ids_b:
@@ -125,14 +135,12 @@ def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS
             f"compare needs results on the same scenarios ({len(ids_a)} vs {len(ids_b)} scenarios, "
             "or in another order)"
         )
-    library, metrics = _rliable()
+    library, _ = _rliable(reps)
     out = {}
     for score in SCORES:
         pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
         with _global_numpy_seed(seed):
-            point, ci = library.get_interval_estimates(
-                {"ab": pair}, metrics.probability_of_improvement, reps=reps
-            )
+            point, ci = library.get_interval_estimates({"ab": pair}, probability_of_improvement, reps=reps)
         out[score] = [
             finite_or_none(np.ravel(ci["ab"])[0]),
             finite_or_none(np.ravel(point["ab"])[0]),
