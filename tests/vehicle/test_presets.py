@@ -1,9 +1,12 @@
 """Named vehicle presets."""
 
+import json
+from pathlib import Path
+
 import pytest
 
 from mudpit.vehicle.params import VehicleParams
-from mudpit.vehicle.presets import DEFAULT_PRESET, PRESETS, preset
+from mudpit.vehicle.presets import DEFAULT_PRESET, PRESET_START_POSE, PRESETS, preset
 
 
 def test_literature_preset_is_the_documented_defaults_and_the_default():
@@ -14,3 +17,18 @@ def test_literature_preset_is_the_documented_defaults_and_the_default():
 def test_unknown_preset_names_the_valid_ones():
     with pytest.raises(ValueError, match="literature"):
         preset("fitted-to-everything")
+
+
+FIT_REPORT = Path(__file__).resolve().parents[2] / "docs" / "calibration" / "fit.json"
+
+
+def test_fitted_preset_is_the_committed_fit_rounded_and_inside_the_knob_ranges():
+    fit = json.loads(FIT_REPORT.read_text())
+    vehicle = preset("tables78-fit")
+    for knob in fit["knobs"]:
+        section, field = knob["path"].split(".")
+        value = getattr(getattr(vehicle, section), field)
+        assert value == round(knob["fitted"], 4)
+        assert knob["range"][0] <= value <= knob["range"][1]
+    assert PRESET_START_POSE["tables78-fit"] == fit["start_pose"]
+    assert set(PRESET_START_POSE) == set(PRESETS)
