@@ -281,6 +281,16 @@ def test_corrupt_or_foreign_runs_are_refused(tiny_run, pits_csv, tmp_path, capsy
     assert main([*argv, str(edited)]) == 2
     assert "does not match its config hash" in capsys.readouterr().err
 
+    # a run trained with other vehicle knobs (its hash made to match, as train would have written it)
+    other_world = tmp_path / "other-world"
+    shutil.copytree(tiny_run[0], other_world)
+    world_meta = json.loads((other_world / checkpoint.METADATA).read_text())
+    world_meta["run"]["world"]["moduli_scale"] = 0.8
+    world_meta["config_hash"] = checkpoint.config_hash(world_meta["run"])
+    (other_world / checkpoint.METADATA).write_text(json.dumps(world_meta))
+    assert main([*argv, str(other_world)]) == 2
+    assert "world with other vehicle knobs" in capsys.readouterr().err
+
     # a checkpoint without its description is read as `mudpit train` writes it: default config, whose
     # shapes this run (8 envs, not 128) does not have
     old = tmp_path / "old"

@@ -52,7 +52,7 @@ from mudpit.experiments.seed_statistics import (
     mean_std,
     seed_summary,
 )
-from mudpit.experiments.train import make_algorithm
+from mudpit.experiments.train import make_algorithm, world_description
 from mudpit.terrain.adhesion import check_mu_base
 from mudpit.terrain.pit import check_pit_parameters
 from mudpit.terrain.scenarios import custom_scenario, scenario_set
@@ -142,6 +142,12 @@ def load_run(run_dir, env_params) -> TrainedRun:
                 "(edited by hand?); train the run again"
             )
         seeds, config = list(description["seeds"]), description["config"]
+        world, here = description.get("world"), world_description(env_params)
+        if world is not None and world != here:
+            raise checkpoint.CheckpointError(
+                f"{run_dir} was trained in a world with other vehicle knobs ({world}) than the one it "
+                f"would be evaluated in ({here}); evaluate it with the vehicle it was trained with"
+            )
     else:
         seeds, config = _seeds_from_log(run_dir, len(meta.get("episodes_per_seed", []))), {}
     env = MudPitEnv(config=env_params.config)

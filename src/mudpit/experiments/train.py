@@ -136,6 +136,12 @@ def plan(algo, env_params: EnvParams, seeds, episodes: int, chunk_iterations: in
     )
 
 
+def world_description(env_params: EnvParams) -> dict[str, float]:
+    """The calibration knobs the run's simulator used (``EnvParams.tuning``), so that a checkpoint is
+    not resumed, nor evaluated, in a world with other physics (the start pose is in the env config)."""
+    return {k: round(float(v), 6) for k, v in vars(env_params.tuning).items()}
+
+
 def run_description(algo, run: RunPlan, env_params: EnvParams) -> dict:
     """Everything that shapes the run, as JSON: hashed into the checkpoint's identity and stored beside
     it (``checkpoint.json``'s ``run``), so that evaluation can rebuild the algorithm and its MDP."""
@@ -144,6 +150,7 @@ def run_description(algo, run: RunPlan, env_params: EnvParams) -> dict:
         "config": dataclasses.asdict(algo.config),
         "env": env_params.config.to_dict(),
         "scenarios": list(env_params.scenario_ids),
+        "world": world_description(env_params),
         "seeds": list(run.seeds),
         "episodes": run.episodes,
         "chunk_iterations": run.chunk_iterations,
