@@ -25,7 +25,7 @@ import jax
 from mudpit.agents.training import env_loop_init, env_loop_step
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
-from mudpit.experiments.train import EpisodeLog, _programs, make_algorithm, step_budget
+from mudpit.experiments.train import CHUNK_STEPS, EpisodeLog, _programs, make_algorithm, step_budget
 
 
 def _timed(fn, *args, repeats: int):
@@ -85,7 +85,9 @@ def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
         logging_s = time.perf_counter() - t0
 
     steps_per_s = algo.steps_per_iteration / iteration_s
-    per_1000 = step_budget(1000, env_params.config.t_max) / steps_per_s
+    steps_1000 = step_budget(1000, env_params.config.t_max)
+    # A run writes its log and checkpoint once per chunk (~CHUNK_STEPS steps per seed), not per iteration.
+    per_1000 = steps_1000 / steps_per_s + logging_s * steps_1000 / CHUNK_STEPS
     return {
         "algorithm": algo_name,
         "backend": jax.default_backend(),
@@ -99,7 +101,7 @@ def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
         "simulation_s": round(simulation_s, 3),
         "network_s": round(max(iteration_s - simulation_s, 0.0), 3),
         "logging_s": round(logging_s, 3),
-        "wall_s_per_1000_episodes": round(per_1000 + logging_s * 1000 * 256 / algo.steps_per_iteration, 1),
+        "wall_s_per_1000_episodes": round(per_1000, 1),
         "wall_min_for_10000_episodes": round(10 * per_1000 / 60.0, 1),
     }
 
@@ -115,7 +117,7 @@ def format_report(r: dict) -> str:
         f"  one iteration              {it:8.3f} s   {r['env_steps_per_s']:,} env steps/s",
         f"    simulation               {r['simulation_s']:8.3f} s   {share(r['simulation_s'])}",
         f"    network updates          {r['network_s']:8.3f} s   {share(r['network_s'])}",
-        f"  logging + checkpoint       {r['logging_s']:8.3f} s   per iteration written",
+        f"  logging + checkpoint       {r['logging_s']:8.3f} s   per chunk (~{CHUNK_STEPS:,} steps) written",
         f"  wall time per 1,000 episodes (256,000 steps)  {r['wall_s_per_1000_episodes']:.1f} s",
         f"  the 10,000-episode budget                      {r['wall_min_for_10000_episodes']:.1f} min",
     ]
