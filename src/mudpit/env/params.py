@@ -138,6 +138,13 @@ def resolve_scenarios(scenario_set_name: str = "train", scenario_ids=None) -> tu
     return chosen
 
 
+def _starts(bank, config: EnvConfig, vehicle: VehicleParams, tuning: VehicleTuning, heading_samples: int):
+    """The settled (state, sensors) of every scenario at the config's headings and start pose."""
+    offsets = heading_offsets(config.heading_noise_rad, heading_samples)
+    headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
+    return _settled_starts(bank, headings, vehicle, tuning, jnp.float32(drum_lead_m(config, vehicle)))
+
+
 def make_params(
     scenarios,
     config: EnvConfig = EnvConfig(),
@@ -161,12 +168,8 @@ def make_params(
             f"EnvConfig.dt = {config.dt} s must equal the simulator's control step {vehicle.control_dt_s} s"
         )
     bank = build_bank(scenarios)
-    offsets = heading_offsets(config.heading_noise_rad, heading_samples)
-    headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
     tuning = vehicle_tuning(vehicle)
-    start_state, start_sensors = _settled_starts(
-        bank, headings, vehicle, tuning, jnp.float32(drum_lead_m(config, vehicle))
-    )
+    start_state, start_sensors = _starts(bank, config, vehicle, tuning, heading_samples)
     return EnvParams(
         bank=bank,
         start_state=start_state,
@@ -192,11 +195,8 @@ def retune(env_params: EnvParams, tuning: VehicleTuning) -> EnvParams:
             raise ValueError(
                 f"VehicleTuning.{name} must be a scalar for one world, got shape {jnp.shape(value)}"
             )
-    cfg, vehicle = env_params.config, env_params.vehicle
-    offsets = heading_offsets(cfg.heading_noise_rad, env_params.n_headings)
-    headings = jnp.asarray(np.pi / 2 + offsets, jnp.float32)
-    start_state, start_sensors = _settled_starts(
-        env_params.bank, headings, vehicle, tuning, jnp.float32(drum_lead_m(cfg, vehicle))
+    start_state, start_sensors = _starts(
+        env_params.bank, env_params.config, env_params.vehicle, tuning, env_params.n_headings
     )
     return dataclasses.replace(
         env_params, start_state=start_state, start_sensors=start_sensors, tuning=tuning
