@@ -370,6 +370,14 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from mudpit.experiments.report import write_report
+
+    path = write_report(Path(args.runs), Path(args.out), reps=args.reps, scenario_limit=args.scenario_limit)
+    print(f"wrote {path} and {path.with_suffix('.html')}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     # choice lists come from the code that owns them
     from mudpit.experiments.rollout import POLICIES
@@ -476,6 +484,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print the result as JSON")
     ev.add_argument("--out", help="also write the result to this JSON file")
     ev.set_defaults(func=_cmd_evaluate)
+
+    rep = sub.add_parser("report", help="evaluate every run under --runs and write the reproduction report")
+    rep.add_argument("--runs", required=True, help="directory of `mudpit train` run directories")
+    rep.add_argument("--out", required=True, help="report directory (its eval/ cache is reused on a rerun)")
+    rep.add_argument("--reps", type=int, default=BOOTSTRAP_REPS, help="bootstrap replications (default 2000)")
+    rep.add_argument("--scenario-limit", type=int, help="only the first N pits of each set (a quick look)")
+    rep.set_defaults(func=_cmd_report)
     return parser
 
 

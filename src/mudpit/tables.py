@@ -174,3 +174,7 @@ PAPER_TYPICAL: dict[tuple[str, str], TypicalResult] = {
     ("hard", "PPO"): TypicalResult(False, None, None),
     ("hard", "DDPG"): TypicalResult(False, None, None),
 }
+
+#: Section 4.3 (Fig. 17): S.R. (%) in the hard tercile of the extrapolation set, as the text prints
+#: it (DDPG's is not given).
+PAPER_HARD_TIER_SR_PCT = {"TAMPO": 16.67, "SAC": 10.00, "PPO": 10.00}

@@ -1,0 +1,163 @@
+"""The reproduction report on a tiny real run: its files, a self-contained page, Table 6 read from the
+cached evaluations beside the paper's numbers, a rerun that evaluates nothing again, "not run" rows."""
+
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from mudpit.cli import main
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import MudPitEnv
+from mudpit.experiments import checkpoint
+from mudpit.experiments import report as rp
+from mudpit.experiments.train import make_algorithm, train
+from mudpit.tables import PAPER_TABLE6
+
+#: tests/experiments/test_train.py's tiny run (same MDP, config, seeds and chunks), so the modules share
+#: its compiled training programs: T_max 16, 4 iterations of 8 envs x 16 steps, seeds 0 and 1.
+T_MAX, EPISODES, CHUNK = 16, 32, 2
+TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
+SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
+REPS, LIMIT = 50, 3
+
+
+@pytest.fixture(scope="module")
+def runs_dir(tmp_path_factory):
+    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=T_MAX))
+    runs = tmp_path_factory.mktemp("runs")
+    algo = make_algorithm("tampo", env, **SMALL)
+    train(algo, env.default_params, (0, 1), EPISODES, runs / "tampo", CHUNK, show_progress=False)
+    (runs / "notes").mkdir()  # a directory without a checkpoint is not a run
+    return runs
+
+
+@pytest.fixture(scope="module")
+def report(runs_dir, tmp_path_factory):
+    """(out dir, report.md, the first call's log, every cached file's mtime after it)."""
+    out = tmp_path_factory.mktemp("report")
+    path = rp.write_report(runs_dir, out, reps=REPS, progress=False, scenario_limit=LIMIT)
+    mtimes = {p: p.stat().st_mtime_ns for p in (out / "eval").glob("*.json")}
+    return out, path, mtimes
+
+
+def test_files_and_a_self_contained_page(report):
+    out, path, mtimes = report
+    assert path == out / "report.md" and path.is_file()
+    names = {p.name for p in mtimes}
+    for set_name in rp.EVAL_SETS:
+        assert {f"tampo.{set_name}.json", f"heuristic.{set_name}.json", f"ceiling.{set_name}.json"} <= names
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert "fig14_training.png" in figures and "fig17_tiers.png" in figures
+    assert {f"fig{n}_{pit}_path3d.png" for pit, n in rp.TYPICAL_FIGURES.items()} <= set(figures)
+    page = (out / "report.html").read_text()
+    sources = re.findall(r'src="([^"]*)"', page)
+    assert len(sources) == len(figures) and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert "href=" not in page and "<link" not in page  # nothing outside the page
+    markdown = path.read_text()
+    assert all(f"](figures/{name})" in markdown for name in figures)
+    assert "SUBSET: the first 3 pits" in markdown  # a subset report says so
+
+
+def table6_rows(markdown: str) -> dict[str, list[str]]:
+    section = markdown.split("## Table 6")[1].split("\n## ")[0]
+    rows = [line.strip("|").split(" | ") for line in section.splitlines() if line.startswith("| ")]
+    return {row[0].strip() + "/" + row[1].strip(): [c.strip() for c in row] for row in rows[1:]}
+
+
+def test_table6_reads_the_cached_evaluations_beside_the_paper(report):
+    out, path, _ = report
+    rows = table6_rows(path.read_text())
+    tampo = rows["TAMPO/tampo"]
+    assert tampo[2] == "2"
+    for k, set_name in enumerate(rp.EVAL_SETS):
+        cached = json.loads((out / "eval" / f"tampo.{set_name}.json").read_text())
+        assert len(cached["scenarios"]) == LIMIT and cached["seeds"] == [0, 1]
+        sr, aet = cached["aggregate"]["sr_pct"], cached["aggregate"]["aet_s"]
+        cells = tampo[3 + 6 * k : 9 + 6 * k]
+        assert cells[0] == f"{sr['mean']:.2f} ± {rp._fmt(sr['std'])}"
+        assert cells[2] == rp._pm(aet)
+        paper = PAPER_TABLE6["TAMPO", set_name]
+        assert cells[1] == f"{paper.sr_pct:.2f} ± {paper.sr_std:.2f}" and cells[5] == f"{paper.acr:.2f}"
+    # the algorithms and ablations that were not trained read "not run", with the paper's numbers kept
+    for label in ("SAC", "PPO", "DDPG"):
+        row = rows[f"{label}/not run"]
+        assert row[3] == "not run" and row[4] == f"{PAPER_TABLE6[label, 'interp'].sr_pct:.2f} ± " + (
+            f"{PAPER_TABLE6[label, 'interp'].sr_std:.2f}"
+        )
+    assert rows["TAMPO no-terrain/not run"][3] == "not run"
+    heuristic = json.loads((out / "eval" / "heuristic.interp.json").read_text())
+    assert rows["heuristic/(reference)"][3] == rp._pm(heuristic["aggregate"]["sr_pct"])
+
+
+def test_verdict_is_honest_about_missing_runs(report):
+    verdicts = report[1].read_text().split("## Verdict")[1]
+    assert "| TAMPO > SAC in S.R. on interp | P = - | inconclusive (not run) |" in verdicts
+    assert (
+        "| ordering TAMPO > SAC > PPO > DDPG on extrap | every link above | inconclusive (not run) |"
+        in verdicts
+    )
+    assert "removing no-progress lowers S.R. on interp" in verdicts
+
+
+def test_a_rerun_reuses_every_cached_evaluation(report, runs_dir, capsys):
+    out, _, mtimes = report
+    argv = ["report", "--runs", str(runs_dir), "--out", str(out), "--reps", str(REPS)]
+    assert main([*argv, "--scenario-limit", str(LIMIT)]) == 0
+    assert "evaluated in" not in capsys.readouterr().err  # every evaluation came from the cache
+    assert {p: p.stat().st_mtime_ns for p in (out / "eval").glob("*.json")} == mtimes
+
+
+def test_a_changed_checkpoint_is_evaluated_again_and_a_foreign_world_refused(report, runs_dir, tmp_path):
+    """Its cached evaluations are not reused (the checkpoint's identity changed), so the evaluation runs
+    and refuses the run, naming it."""
+    out, _, _ = report
+    runs = tmp_path / "runs"
+    shutil.copytree(runs_dir / "tampo", runs / "tampo")
+    target = tmp_path / "out"
+    shutil.copytree(out / "eval", target / "eval")
+    meta = json.loads((runs / "tampo" / checkpoint.METADATA).read_text())
+    meta["run"]["world"]["moduli_scale"] = 0.8  # trained in another world (hash made to match)
+    meta["config_hash"] = checkpoint.config_hash(meta["run"])
+    (runs / "tampo" / checkpoint.METADATA).write_text(json.dumps(meta))
+    with pytest.raises(checkpoint.CheckpointError, match=r"run tampo: .*world with other vehicle knobs"):
+        rp.write_report(runs, target, reps=REPS, progress=False, scenario_limit=LIMIT)
+
+
+def test_bad_arguments_are_refused(runs_dir, tmp_path):
+    with pytest.raises(ValueError, match="not a directory"):
+        rp.write_report(tmp_path / "absent", tmp_path / "out", progress=False)
+    with pytest.raises(ValueError, match="sets must be"):
+        rp.write_report(runs_dir, tmp_path / "out", sets=("train",), progress=False)
+    with pytest.raises(ValueError, match="reps"):
+        rp.write_report(runs_dir, tmp_path / "out", reps=0, progress=False)
+
+
+def test_verdict_rule():
+    assert rp.verdict_of([0.6, 0.7, 0.8], 5, 0.5) == "supported"
+    assert rp.verdict_of([0.2, 0.3, 0.45], 5, 0.5) == "not supported"
+    assert rp.verdict_of([0.4, 0.55, 0.7], 5, 0.5) == "inconclusive"
+    assert rp.verdict_of([0.6, 0.7, 0.8], 1, 0.5) == "inconclusive (1 seed)"
+    assert rp.verdict_of(None, 0, 0.5) == "inconclusive (not run)"
+    assert rp.gap_verdict([5.0, 10.0, 15.0], 5, 9.37) == "supported"
+    assert rp.gap_verdict([-2.0, 4.0, 8.0], 5, 9.37) == "not supported"
+    assert rp.gap_verdict([-2.0, 4.0, 12.0], 5, 9.37) == "inconclusive"
+
+
+def test_training_curves_and_late_phase_on_a_known_log():
+    # two seeds, 10 episodes each over 1,000 steps; the late phase is the episodes past step 800
+    log = {
+        "seed": [0] * 10 + [1] * 10,
+        "env_steps": list(range(100, 1001, 100)) * 2,
+        "success": [0] * 5 + [1] * 5 + [0] * 10,
+        "episode_return": list(range(10)) * 2,
+        "r_tae": [0.0] * 8 + [2.0, 4.0] + [0.0] * 8 + [1.0, 1.0],
+    }
+    log = {k: np.asarray(v) for k, v in log.items()}
+    late = rp.late_phase_r_tae(log, 1000)
+    assert late["per_seed"] == [3.0, 1.0] and late["mean"] == 2.0 and late["n"] == 2
+    curves = rp.binned_curves(log, 1000, bins=2)
+    assert curves["success"].tolist() == [[0.0, 1.0], [0.0, 0.0]]
+    assert curves["return"].tolist() == [[2.0, 7.0], [2.0, 7.0]]
