@@ -373,7 +373,8 @@ def _cmd_evaluate(args) -> int:
 def _cmd_report(args) -> int:
     from mudpit.experiments.report import write_report
 
-    path = write_report(Path(args.runs), Path(args.out), reps=args.reps, scenario_limit=args.scenario_limit)
+    limit = args.scenario_limit
+    path = write_report(Path(args.runs), Path(args.out), reps=args.reps, sets=args.sets, scenario_limit=limit)
     print(f"wrote {path} and {path.with_suffix('.html')}")
     return 0
 
@@ -489,6 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--runs", required=True, help="directory of `mudpit train` run directories")
     rep.add_argument("--out", required=True, help="report directory (its eval/ cache is reused on a rerun)")
     rep.add_argument("--reps", type=int, default=BOOTSTRAP_REPS, help="bootstrap replications (default 2000)")
+    rep.add_argument("--sets", nargs="+", default=["interp", "extrap"], choices=["interp", "extrap"])
     rep.add_argument("--scenario-limit", type=int, help="only the first N pits of each set (a quick look)")
     rep.set_defaults(func=_cmd_report)
     return parser

@@ -21,7 +21,8 @@ from mudpit.tables import PAPER_TABLE6
 T_MAX, EPISODES, CHUNK = 16, 32, 2
 TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
 SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
-REPS, LIMIT = 50, 3
+#: One test set, its first three pits: each set traces its own evaluation programs (tens of seconds).
+REPS, LIMIT, SETS = 50, 3, ("extrap",)
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def runs_dir(tmp_path_factory):
 def report(runs_dir, tmp_path_factory):
     """(out dir, report.md, the first call's log, every cached file's mtime after it)."""
     out = tmp_path_factory.mktemp("report")
-    path = rp.write_report(runs_dir, out, reps=REPS, progress=False, scenario_limit=LIMIT)
+    path = rp.write_report(runs_dir, out, reps=REPS, progress=False, sets=SETS, scenario_limit=LIMIT)
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "eval").glob("*.json")}
     return out, path, mtimes
 
@@ -47,7 +48,7 @@ def test_files_and_a_self_contained_page(report):
     out, path, mtimes = report
     assert path == out / "report.md" and path.is_file()
     names = {p.name for p in mtimes}
-    for set_name in rp.EVAL_SETS:
+    for set_name in SETS:
         assert {f"tampo.{set_name}.json", f"heuristic.{set_name}.json", f"ceiling.{set_name}.json"} <= names
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert "fig14_training.png" in figures and "fig17_tiers.png" in figures
@@ -61,51 +62,54 @@ def test_files_and_a_self_contained_page(report):
     assert "SUBSET: the first 3 pits" in markdown  # a subset report says so
 
 
-def table6_rows(markdown: str) -> dict[str, list[str]]:
-    section = markdown.split("## Table 6")[1].split("\n## ")[0]
-    rows = [line.strip("|").split(" | ") for line in section.splitlines() if line.startswith("| ")]
-    return {row[0].strip() + "/" + row[1].strip(): [c.strip() for c in row] for row in rows[1:]}
+def table6_rows(markdown: str, set_title: str) -> dict[str, list[str]]:
+    """{'algorithm/run': cells} of one set's Table 6."""
+    section = (
+        markdown.split("## Table 6")[1].split("\n## ")[0].split(f"### {set_title} set")[1].split("###")[0]
+    )
+    rows = [
+        [c.strip() for c in line.strip("|").split(" | ")] for line in section.splitlines() if line[:2] == "| "
+    ]
+    return {f"{row[0]}/{row[1]}": row for row in rows[1:]}
 
 
 def test_table6_reads_the_cached_evaluations_beside_the_paper(report):
     out, path, _ = report
-    rows = table6_rows(path.read_text())
-    tampo = rows["TAMPO/tampo"]
-    assert tampo[2] == "2"
-    for k, set_name in enumerate(rp.EVAL_SETS):
+    for set_name in SETS:
+        rows = table6_rows(path.read_text(), rp.SET_TITLES[set_name])
+        tampo = rows["TAMPO/tampo"]
         cached = json.loads((out / "eval" / f"tampo.{set_name}.json").read_text())
-        assert len(cached["scenarios"]) == LIMIT and cached["seeds"] == [0, 1]
-        sr, aet = cached["aggregate"]["sr_pct"], cached["aggregate"]["aet_s"]
-        cells = tampo[3 + 6 * k : 9 + 6 * k]
-        assert cells[0] == f"{sr['mean']:.2f} ± {rp._fmt(sr['std'])}"
-        assert cells[2] == rp._pm(aet)
+        assert len(cached["scenarios"]) == LIMIT and cached["seeds"] == [0, 1] and tampo[2] == "2"
+        sr, aet, acr = (cached["aggregate"][k] for k in ("sr_pct", "aet_s", "acr"))
+        assert tampo[3] == f"{sr['mean']:.2f} ± {sr['std']:.2f}"
+        assert tampo[5] == rp._pm(aet) and tampo[7] == f"{acr['mean']:.1f} ± {acr['std']:.1f}"
         paper = PAPER_TABLE6["TAMPO", set_name]
-        assert cells[1] == f"{paper.sr_pct:.2f} ± {paper.sr_std:.2f}" and cells[5] == f"{paper.acr:.2f}"
-    # the algorithms and ablations that were not trained read "not run", with the paper's numbers kept
-    for label in ("SAC", "PPO", "DDPG"):
-        row = rows[f"{label}/not run"]
-        assert row[3] == "not run" and row[4] == f"{PAPER_TABLE6[label, 'interp'].sr_pct:.2f} ± " + (
-            f"{PAPER_TABLE6[label, 'interp'].sr_std:.2f}"
-        )
-    assert rows["TAMPO no-terrain/not run"][3] == "not run"
-    heuristic = json.loads((out / "eval" / "heuristic.interp.json").read_text())
-    assert rows["heuristic/(reference)"][3] == rp._pm(heuristic["aggregate"]["sr_pct"])
+        assert tampo[4] == f"{paper.sr_pct:.2f} ± {paper.sr_std:.2f}" and tampo[8] == f"{paper.acr:.2f}"
+        # the algorithms and ablations that were not trained read "not run", beside the paper's numbers
+        for label in ("SAC", "PPO", "DDPG"):
+            row = rows[f"{label}/not run"]
+            paper = PAPER_TABLE6[label, set_name]
+            assert row[3] == row[5] == "not run" and row[6] == f"{paper.aet_s:.2f} ± {paper.aet_std:.2f}"
+        assert rows["TAMPO no-terrain/not run"][3] == "not run"
+        heuristic = json.loads((out / "eval" / f"heuristic.{set_name}.json").read_text())
+        assert rows["heuristic/(reference)"][3] == rp._pm(heuristic["aggregate"]["sr_pct"])
 
 
 def test_verdict_is_honest_about_missing_runs(report):
     verdicts = report[1].read_text().split("## Verdict")[1]
-    assert "| TAMPO > SAC in S.R. on interp | P = - | inconclusive (not run) |" in verdicts
+    assert "| TAMPO > SAC in S.R. on extrap | P = - | inconclusive (not run) |" in verdicts
     assert (
         "| ordering TAMPO > SAC > PPO > DDPG on extrap | every link above | inconclusive (not run) |"
         in verdicts
     )
-    assert "removing no-progress lowers S.R. on interp" in verdicts
+    assert "removing no-progress lowers S.R. on extrap" in verdicts
+    assert "| TAMPO > PPO in the hard tercile (extrap) | P = - | inconclusive (not run) |" in verdicts
 
 
 def test_a_rerun_reuses_every_cached_evaluation(report, runs_dir, capsys):
     out, _, mtimes = report
     argv = ["report", "--runs", str(runs_dir), "--out", str(out), "--reps", str(REPS)]
-    assert main([*argv, "--scenario-limit", str(LIMIT)]) == 0
+    assert main([*argv, "--sets", *SETS, "--scenario-limit", str(LIMIT)]) == 0
     assert "evaluated in" not in capsys.readouterr().err  # every evaluation came from the cache
     assert {p: p.stat().st_mtime_ns for p in (out / "eval").glob("*.json")} == mtimes
 
@@ -123,7 +127,7 @@ def test_a_changed_checkpoint_is_evaluated_again_and_a_foreign_world_refused(rep
     meta["config_hash"] = checkpoint.config_hash(meta["run"])
     (runs / "tampo" / checkpoint.METADATA).write_text(json.dumps(meta))
     with pytest.raises(checkpoint.CheckpointError, match=r"run tampo: .*world with other vehicle knobs"):
-        rp.write_report(runs, target, reps=REPS, progress=False, scenario_limit=LIMIT)
+        rp.write_report(runs, target, reps=REPS, progress=False, sets=SETS, scenario_limit=LIMIT)
 
 
 def test_bad_arguments_are_refused(runs_dir, tmp_path):

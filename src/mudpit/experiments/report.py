@@ -390,51 +390,50 @@ def table6(doc: Document, runs, results, sets):
     doc.text(
         "Ours: mean ± sample std across the run's seeds (the mean-action policy of each seed on every pit "
         "of the set). Paper: Table 6 as printed. S.R. in %, A.E.T. in s over successful episodes only, "
-        "A.C.R. the mean return."
+        "A.C.R. the mean return. heuristic: the recovery heuristic (deterministic, one episode per pit); "
+        "ceiling: per pit the best of the scripted manoeuvre family and the heuristic (an escape beats "
+        "none, then the earlier escape, then the higher climb), without the CEM planner."
     )
-    header = ["algorithm", "run", "seeds"]
-    for s in sets:
-        header += [
-            f"S.R. {s}",
-            f"paper S.R. {s}",
-            f"A.E.T. {s}",
-            f"paper A.E.T. {s}",
-            f"A.C.R. {s}",
-            f"paper A.C.R. {s}",
-        ]
-    rows = []
     by_key: dict = {}
     for run in runs:
         by_key.setdefault((run.algorithm, run.variant), []).append(run)
-    extra = [k for k in by_key if k not in row_order()]
-    for key in row_order() + extra:
-        paper_name = label_of(key) if key[1] == "full" else None
-        for run in by_key.get(key, [None]):
-            row = [label_of(key), run.name if run else "not run", str(run.n_seeds) if run else "-"]
-            for s in sets:
-                paper = PAPER_TABLE6.get((paper_name, s))
+    keys = row_order() + [k for k in by_key if k not in row_order()]
+    header = ["algorithm", "run", "seeds", "S.R. %", "paper S.R. %", "A.E.T. s", "paper A.E.T. s", "A.C.R.",
+              "paper A.C.R."]  # fmt: skip
+    for s in sets:
+        rows = []
+        for key in keys:
+            paper = PAPER_TABLE6.get((label_of(key), s)) if key[1] == "full" else None
+            paper_cells = (
+                [f"{paper.sr_pct:.2f} ± {paper.sr_std:.2f}", f"{paper.aet_s:.2f} ± {paper.aet_std:.2f}",
+                 f"{paper.acr:.2f}"] if paper else ["-"] * 3
+            )  # fmt: skip
+            for run in by_key.get(key, [None]):
                 agg = results[run.name, s]["aggregate"] if run else None
-                row += [
-                    _pm(agg["sr_pct"]) if agg else "not run",
-                    f"{paper.sr_pct:.2f} ± {paper.sr_std:.2f}" if paper else "-",
-                    _pm(agg["aet_s"]) if agg else "not run",
-                    f"{paper.aet_s:.2f} ± {paper.aet_std:.2f}" if paper else "-",
-                    _pm(agg["acr"], ".1f") if agg else "not run",
-                    f"{paper.acr:.2f}" if paper else "-",
-                ]
-            rows.append(row)
-    for name in REFERENCES:
-        row = [name, "(reference)", "1"]
-        for s in sets:
+                ours = (
+                    [_pm(agg["sr_pct"]), _pm(agg["aet_s"]), _pm(agg["acr"], ".1f")]
+                    if agg
+                    else ["not run"] * 3
+                )
+                rows.append(
+                    [
+                        label_of(key),
+                        run.name if run else "not run",
+                        str(run.n_seeds) if run else "-",
+                        ours[0],
+                        paper_cells[0],
+                        ours[1],
+                        paper_cells[1],
+                        ours[2],
+                        paper_cells[2],
+                    ]
+                )
+        for name in REFERENCES:
             agg = results[name, s]["aggregate"]
-            row += [_pm(agg["sr_pct"]), "-", _pm(agg["aet_s"]), "-", _pm(agg["acr"], ".1f"), "-"]
-        rows.append(row)
-    doc.table(header, rows)
-    doc.text(
-        "heuristic: the recovery heuristic (deterministic, one episode per pit). ceiling: per pit the best "
-        "of the scripted manoeuvre family and the heuristic (an escape beats none, then the earlier escape, "
-        "then the higher climb), without the CEM planner."
-    )
+            rows.append([name, "(reference)", "1", _pm(agg["sr_pct"]), "-", _pm(agg["aet_s"]), "-",
+                         _pm(agg["acr"], ".1f"), "-"])  # fmt: skip
+        doc.heading(f"{SET_TITLES[s]} set ({len(results['heuristic', s]['scenarios'])} pits)", 3)
+        doc.table(header, rows)
 
 
 # ---- 2. training curves ------------------------------------------------------------------------------------
@@ -542,10 +541,10 @@ def _bar_groups(ax, groups: list[str], series: dict[str, tuple[list, list]], yla
     ax.legend(fontsize=7)
 
 
-def performance_section(doc: Document, chosen: dict, results, sets, keys, names: dict):
+def performance_section(doc: Document, chosen: dict, results, sets, keys, names: dict, references=REFERENCES):
     """S.R. / A.E.T. per set with rliable intervals (Figs. 15-16 or 19) and S.R. per tier (17 or 20)."""
     present = [k for k in keys if k in chosen]
-    entries = [(label_of(k), chosen[k].name) for k in present] + [(r, r) for r in REFERENCES]
+    entries = [(label_of(k), chosen[k].name) for k in present] + [(r, r) for r in references]
     fig = _figure((10, 3.6))
     ax_sr, ax_aet = fig.subplots(1, 2)
     sr = {
@@ -691,6 +690,7 @@ def ablation_section(doc: Document, chosen, results, sets, reps):
             "tiers": "fig20_ablation_tiers",
             "tier_fig": "Fig. 20",
         },
+        references=(),
     )
     rows = []
     for key in ablations:
