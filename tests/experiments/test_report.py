@@ -150,6 +150,31 @@ def test_verdict_rule():
     assert rp.gap_verdict([-2.0, 4.0, 12.0], 5, 9.37) == "inconclusive"
 
 
+def test_sr_gap_is_the_difference_of_success_rates():
+    from mudpit.experiments.seed_statistics import mean_difference
+
+    def result(success):  # (seeds, pits) successes on pits of depth 1 m
+        ids = [f"p{j}" for j in range(success.shape[1])]
+        episodes = [
+            {"seed": i, "scenario": sid, "success": bool(success[i, j]), "peak_climb_m": 0.0, "return": 0.0}
+            for i in range(success.shape[0])
+            for j, sid in enumerate(ids)
+        ]
+        return {
+            "seeds": list(range(success.shape[0])),
+            "scenarios": [{"id": i, "depth": 1.0} for i in ids],
+            "episodes": episodes,
+        }
+
+    rng = np.random.default_rng(0)
+    a, b = rng.random((3, 8)) < 0.8, rng.random((3, 8)) < 0.3
+    lo, gap, hi = mean_difference(result(a), result(b), "success", reps=REPS)
+    assert gap == pytest.approx(a.mean() - b.mean()) and lo <= gap <= hi
+    assert mean_difference(result(a), result(a), "success", reps=REPS)[1] == 0.0
+    with pytest.raises(ValueError, match="same scenarios"):
+        mean_difference(result(a), result(b[:, :4]), "success", reps=REPS)
+
+
 def test_training_curves_and_late_phase_on_a_known_log():
     # two seeds, 10 episodes each over 1,000 steps; the late phase is the episodes past step 800
     log = {

@@ -61,7 +61,7 @@ from mudpit.experiments import checkpoint
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments.io import atomic_write_text, save_figure
 from mudpit.experiments.rollout import read_trajectory, run_episodes, trajectory_arrays, write_trajectory
-from mudpit.experiments.seed_statistics import BOOTSTRAP_REPS, compare, score_matrix
+from mudpit.experiments.seed_statistics import BOOTSTRAP_REPS, compare, mean_difference, mean_std
 from mudpit.experiments.train import variants, world_description
 from mudpit.tables import DEPTHS, PAPER_CLIMB_M, PAPER_HARD_TIER_SR_PCT, PAPER_TABLE6, PAPER_TYPICAL
 from mudpit.terrain.pit import height
@@ -108,11 +108,6 @@ class Run:
     @property
     def env_steps(self) -> int:
         return int(self.meta.get("env_steps_per_seed", 0))
-
-    @property
-    def label(self) -> str:
-        paper = dict(MAIN_ALGORITHMS).get(self.algorithm, self.algorithm.upper())
-        return paper if self.variant == "full" else f"{paper} {self.variant}"
 
 
 def find_runs(runs_dir) -> list[Run]:
@@ -477,8 +472,6 @@ def late_phase_r_tae(log: dict, total_steps: int) -> dict:
         for s in dict.fromkeys(int(s) for s in log["seed"])
         if np.any(late & (log["seed"] == s))
     ]
-    from mudpit.experiments.seed_statistics import mean_std
-
     return {"per_seed": per_seed, **mean_std(per_seed)}
 
 
@@ -615,19 +608,6 @@ def restrict_to_tier(res: dict, tier: str) -> dict:
     }
 
 
-def sr_gap(a: dict, b: dict, reps: int, seed: int = 0) -> list[float]:
-    """Our S.R. gap of ``a`` over ``b`` (percentage points) with its 95 % stratified-bootstrap CI:
-    [lo, point, hi], resampled as :func:`~mudpit.experiments.seed_statistics.compare` resamples."""
-    from mudpit.experiments.seed_statistics import _global_numpy_seed, _rliable
-
-    library, _ = _rliable(reps)
-    pair = [score_matrix(a, "success"), score_matrix(b, "success")]
-    gap = lambda x, y: 100.0 * (np.mean(x) - np.mean(y))  # noqa: E731
-    with _global_numpy_seed(seed):
-        point, ci = library.get_interval_estimates({"ab": pair}, gap, reps=reps)
-    return [float(np.ravel(ci["ab"])[0]), float(np.ravel(point["ab"])[0]), float(np.ravel(ci["ab"])[1])]
-
-
 def verdict_of(ci: list[float] | None, n_seeds: int, threshold: float) -> str:
     """The module docstring's rule for one pairwise claim: its CI against ``threshold`` (0.5 for a
     probability of improvement)."""
@@ -738,7 +718,12 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
             paper_gap = paper_a.sr_pct - paper_b.sr_pct
             present = ("tampo", "full") in chosen and b in chosen
             ci = (
-                sr_gap(results[chosen["tampo", "full"].name, s], results[chosen[b].name, s], reps)
+                [
+                    100.0 * v
+                    for v in mean_difference(
+                        results[chosen["tampo", "full"].name, s], results[chosen[b].name, s], "success", reps
+                    )
+                ]
                 if present
                 else None
             )

@@ -123,11 +123,7 @@ def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> fl
     return float(np.mean(np.mean(x > y, axis=(0, 1)) + 0.5 * np.mean(x == y, axis=(0, 1))))
 
 
-def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
-    """P(A > B) of each of :data:`SCORES`: the probability of improvement (per scenario the probability
-    that a seed of A beats a seed of B, ties counting half, averaged over the scenarios) with its 95 %
-    stratified-bootstrap CI (rliable): {score: [lo, point, hi]}. Both results must cover the same
-    scenarios."""
+def _check_same_scenarios(run_a_results: dict, run_b_results: dict) -> None:
     ids_a = [s["id"] for s in run_a_results["scenarios"]]
     ids_b = [s["id"] for s in run_b_results["scenarios"]]
     if ids_a != ids_b:
@@ -135,6 +131,14 @@ def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS
             f"compare needs results on the same scenarios ({len(ids_a)} vs {len(ids_b)} scenarios, "
             "or in another order)"
         )
+
+
+def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> dict:
+    """P(A > B) of each of :data:`SCORES`: the probability of improvement (per scenario the probability
+    that a seed of A beats a seed of B, ties counting half, averaged over the scenarios) with its 95 %
+    stratified-bootstrap CI (rliable): {score: [lo, point, hi]}. Both results must cover the same
+    scenarios."""
+    _check_same_scenarios(run_a_results, run_b_results)
     library, _ = _rliable(reps)
     out = {}
     for score in SCORES:
@@ -147,3 +151,15 @@ def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS
             finite_or_none(np.ravel(ci["ab"])[1]),
         ]
     return out
+
+
+def mean_difference(run_a_results: dict, run_b_results: dict, score: str, reps: int = BOOTSTRAP_REPS, seed=0):
+    """Mean of ``score`` of A minus that of B (e.g. the S.R. gap, as a fraction, for ``"success"``) with
+    its 95 % stratified-bootstrap CI, resampled as :func:`compare` resamples: [lo, point, hi]."""
+    _check_same_scenarios(run_a_results, run_b_results)
+    library, _ = _rliable(reps)
+    pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
+    difference = lambda x, y: np.mean(x) - np.mean(y)  # noqa: E731
+    with _global_numpy_seed(seed):
+        point, ci = library.get_interval_estimates({"ab": pair}, difference, reps=reps)
+    return [float(np.ravel(ci["ab"])[0]), float(np.ravel(point["ab"])[0]), float(np.ravel(ci["ab"])[1])]
