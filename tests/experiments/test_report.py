@@ -137,6 +137,9 @@ def test_bad_arguments_are_refused(runs_dir, tmp_path):
         rp.write_report(runs_dir, tmp_path / "out", sets=("train",), progress=False)
     with pytest.raises(ValueError, match="reps"):
         rp.write_report(runs_dir, tmp_path / "out", reps=0, progress=False)
+    shutil.copytree(runs_dir / "tampo", tmp_path / "runs" / "ceiling")
+    with pytest.raises(ValueError, match="named like a reference controller"):
+        rp.write_report(tmp_path / "runs", tmp_path / "out", progress=False)
 
 
 def test_verdict_rule():

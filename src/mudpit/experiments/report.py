@@ -121,6 +121,11 @@ def find_runs(runs_dir) -> list[Run]:
             meta = checkpoint.read_metadata(path)
         except checkpoint.CheckpointError as err:
             raise checkpoint.CheckpointError(f"run {path.name}: {err}") from None
+        if path.name in REFERENCES:
+            raise ValueError(
+                f"run directory {path} is named like a reference controller, whose evaluations the report "
+                f"caches under that name; rename it (reserved: {', '.join(REFERENCES)})"
+            )
         runs.append(Run(path.name, path, meta))
     return runs
 
@@ -527,7 +532,7 @@ def _bar_groups(ax, groups: list[str], series: dict[str, tuple[list, list]], yla
         x = np.arange(len(groups)) + (k - (len(series) - 1) / 2) * width
         m = np.array([np.nan if v is None else v for v in means], float)
         e = np.array([0.0 if v is None else v for v in errors], float)
-        ax.bar(x, m, width, yerr=e, capsize=2, label=name)
+        ax.bar(x, m, width, yerr=e if np.any(e > 0) else None, capsize=2, label=name)
     ax.set_xticks(np.arange(len(groups)), groups)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
