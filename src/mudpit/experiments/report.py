@@ -385,6 +385,19 @@ def _pm(stat: dict, spec=".2f") -> str:
 # ---- 1. Table 6 --------------------------------------------------------------------------------------------
 
 
+def runs_table(doc: Document, runs, results, set_name: str):
+    rows = []
+    for run in runs:
+        res = results[run.name, set_name]
+        seeds = ", ".join(str(s) for s in res["seeds"])
+        episodes = sum(run.meta.get("episodes_per_seed", []))
+        rows.append([run.name, run.algorithm, run.variant, seeds, f"{run.env_steps:,}", f"{episodes:,}",
+                     res["run"]["description"]])  # fmt: skip
+    doc.table(
+        ["run", "algorithm", "variant", "seeds", "env steps per seed", "episodes", "run description"], rows
+    )
+
+
 def table6(doc: Document, runs, results, sets):
     doc.heading("Table 6: success rate, escape time, cumulative reward")
     doc.text(
@@ -1092,6 +1105,7 @@ def write_report(
         + f"; MDP T_max {config.t_max} steps of {config.dt} s; bootstrap replications {reps}; vehicle "
         f"world {current_world()}."
     )
+    runs_table(doc, runs, results, sets[0])
     table6(doc, runs, results, sets)
     doc.heading("Training curves (Fig. 14)")
     training_section(
