@@ -102,7 +102,9 @@ def test_verdict_is_honest_about_missing_runs(report):
         "| ordering TAMPO > SAC > PPO > DDPG on extrap | every link above | inconclusive (not run) |"
         in verdicts
     )
-    assert "removing no-progress lowers S.R. on extrap" in verdicts
+    assert (
+        "| TAMPO no-progress has a lower S.R. than full TAMPO on extrap | P(full > variant) = - |" in verdicts
+    )
     assert "| TAMPO > PPO in the hard tercile (extrap) | P = - | inconclusive (not run) |" in verdicts
 
 

@@ -771,7 +771,7 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
             ci, n = pairwise(results, chosen, ("tampo", "full"), key, s, reps)
             rows.append(
                 [
-                    f"removing {key[1]} lowers S.R. on {s}",
+                    f"{label_of(key)} has a lower S.R. than full TAMPO on {s}",
                     f"P(full > variant) = {_pi_text(ci)}",
                     verdict_of(ci, n, 0.5),
                 ]
