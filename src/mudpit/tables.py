@@ -178,3 +178,6 @@ PAPER_TYPICAL: dict[tuple[str, str], TypicalResult] = {
 #: Section 4.3 (Fig. 17): S.R. (%) in the hard tercile of the extrapolation set, as the text prints
 #: it (DDPG's is not given).
 PAPER_HARD_TIER_SR_PCT = {"TAMPO": 16.67, "SAC": 10.00, "PPO": 10.00}
+#: Section 4.2 (Fig. 14's inset): TAMPO's late-phase (episodes 8k-10k) mean R_TAE per episode, "≈5.18",
+#: the highest of the four algorithms.
+PAPER_LATE_R_TAE_TAMPO = 5.18

@@ -105,6 +105,7 @@ def test_verdict_is_honest_about_missing_runs(report):
     assert (
         "| TAMPO no-progress has a lower S.R. than full TAMPO on extrap | P(full > variant) = - |" in verdicts
     )
+    assert "| TAMPO > DDPG in late-phase mean R_TAE | 0.00 vs -; P = - | inconclusive (not run) |" in verdicts
     assert "| TAMPO > PPO in the hard tercile (extrap) | P = - | inconclusive (not run) |" in verdicts
 
 
@@ -153,6 +154,9 @@ def test_verdict_rule():
     assert rp.gap_verdict([5.0, 10.0, 15.0], 5, 9.37) == "supported"
     assert rp.gap_verdict([-2.0, 4.0, 8.0], 5, 9.37) == "not supported"
     assert rp.gap_verdict([-2.0, 4.0, 12.0], 5, 9.37) == "inconclusive"
+    assert rp.chain_verdict(["supported", "supported"]) == "supported"
+    assert rp.chain_verdict(["supported", "inconclusive (1 seed)", "not supported"]) == "not supported"
+    assert rp.chain_verdict(["supported", "inconclusive (1 seed)"]) == "inconclusive (1 seed)"
 
 
 def test_sr_gap_is_the_difference_of_success_rates():

@@ -61,9 +61,23 @@ from mudpit.experiments import checkpoint
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments.io import atomic_write_text, save_figure
 from mudpit.experiments.rollout import read_trajectory, run_episodes, trajectory_arrays, write_trajectory
-from mudpit.experiments.seed_statistics import BOOTSTRAP_REPS, compare, mean_difference, mean_std
+from mudpit.experiments.seed_statistics import (
+    BOOTSTRAP_REPS,
+    compare,
+    mean_difference,
+    mean_std,
+    paired_interval,
+    probability_of_improvement,
+)
 from mudpit.experiments.train import variants, world_description
-from mudpit.tables import DEPTHS, PAPER_CLIMB_M, PAPER_HARD_TIER_SR_PCT, PAPER_TABLE6, PAPER_TYPICAL
+from mudpit.tables import (
+    DEPTHS,
+    PAPER_CLIMB_M,
+    PAPER_HARD_TIER_SR_PCT,
+    PAPER_LATE_R_TAE_TAMPO,
+    PAPER_TABLE6,
+    PAPER_TYPICAL,
+)
 from mudpit.terrain.pit import height
 from mudpit.terrain.scenarios import S_BM_EXTRAP, S_MU_EXTRAP, TIERS, TYPICAL_SCENARIOS, tier_thresholds
 from mudpit.vehicle.params import VehicleParams
@@ -700,6 +714,33 @@ def ablation_section(doc: Document, chosen, results, sets, reps):
     doc.table(["variant", "set", "P(full TAMPO > variant) on success [95 % CI]", "full TAMPO better"], rows)
 
 
+def chain_verdict(verdicts: list[str]) -> str:
+    """A chain of claims (an ordering): supported when every link is, not supported when any is not."""
+    if all(v == "supported" for v in verdicts):
+        return "supported"
+    return "not supported" if "not supported" in verdicts else next(v for v in verdicts if v != "supported")
+
+
+def late_r_tae_claims(chosen, order, reps: int) -> list[list[str]]:
+    """Fig. 14's inset: TAMPO's late-phase mean R_TAE beats each baseline's (seeds as the runs of one
+    task, the probability of improvement's rule)."""
+    late = {k: late_phase_r_tae(training_log(chosen[k]), chosen[k].env_steps) for k in order if k in chosen}
+    rows, links = [], []
+    for b in order[1:]:
+        ci, n = None, 0
+        if order[0] in late and b in late:
+            x, y = (np.asarray(late[k]["per_seed"])[:, None] for k in (order[0], b))
+            ci, n = paired_interval(x, y, probability_of_improvement, reps), min(len(x), len(y))
+        links.append(verdict_of(ci, n, 0.5))
+        ours = " vs ".join(_fmt(late[k]["mean"], ".2f") if k in late else "-" for k in (order[0], b))
+        rows.append(
+            [f"TAMPO > {label_of(b)} in late-phase mean R_TAE", f"{ours}; P = {_pi_text(ci)}", links[-1]]
+        )
+    rows.append([f"TAMPO has the highest late-phase mean R_TAE (paper ≈ {PAPER_LATE_R_TAE_TAMPO})",
+                 "every comparison above", chain_verdict(links)])  # fmt: skip
+    return rows
+
+
 def verdict_section(doc: Document, chosen, results, sets, reps):
     doc.heading("Verdict on the paper's claims")
     doc.text(
@@ -715,20 +756,13 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
     order = [(a, "full") for a, _ in MAIN_ALGORITHMS]
     rows = []
 
-    def chain(verdicts: list[str]) -> str:
-        if all(v == "supported" for v in verdicts):
-            return "supported"
-        return (
-            "not supported" if "not supported" in verdicts else next(v for v in verdicts if v != "supported")
-        )
-
     for s in sets:
         links = []
         for a, b in itertools.pairwise(order):
             ci, n = pairwise(results, chosen, a, b, s, reps)
             links.append(verdict_of(ci, n, 0.5))
             rows.append([f"{label_of(a)} > {label_of(b)} in S.R. on {s}", f"P = {_pi_text(ci)}", links[-1]])
-        rows.append([f"ordering TAMPO > SAC > PPO > DDPG on {s}", "every link above", chain(links)])
+        rows.append([f"ordering TAMPO > SAC > PPO > DDPG on {s}", "every link above", chain_verdict(links)])
         for b in order[1:]:
             paper_a, paper_b = PAPER_TABLE6.get(("TAMPO", s)), PAPER_TABLE6.get((label_of(b), s))
             if paper_a is None or paper_b is None:
@@ -763,9 +797,10 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
             [
                 f"TAMPO has the highest hard-tercile S.R. (paper {PAPER_HARD_TIER_SR_PCT['TAMPO']:.2f} %)",
                 "every comparison above",
-                chain(links),
+                chain_verdict(links),
             ]
         )
+    rows += late_r_tae_claims(chosen, order, reps)
     for key in [k for k in row_order() if k[0] == "tampo" and k[1] != "full"]:
         for s in sets:
             ci, n = pairwise(results, chosen, ("tampo", "full"), key, s, reps)

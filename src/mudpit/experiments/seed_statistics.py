@@ -139,27 +139,35 @@ def compare(run_a_results: dict, run_b_results: dict, reps: int = BOOTSTRAP_REPS
     stratified-bootstrap CI (rliable): {score: [lo, point, hi]}. Both results must cover the same
     scenarios."""
     _check_same_scenarios(run_a_results, run_b_results)
-    library, _ = _rliable(reps)
-    out = {}
-    for score in SCORES:
-        pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
-        with _global_numpy_seed(seed):
-            point, ci = library.get_interval_estimates({"ab": pair}, probability_of_improvement, reps=reps)
-        out[score] = [
-            finite_or_none(np.ravel(ci["ab"])[0]),
-            finite_or_none(np.ravel(point["ab"])[0]),
-            finite_or_none(np.ravel(ci["ab"])[1]),
-        ]
-    return out
+    matrices = {
+        score: (score_matrix(run_a_results, score), score_matrix(run_b_results, score)) for score in SCORES
+    }
+    return {
+        score: paired_interval(x, y, probability_of_improvement, reps, seed)
+        for score, (x, y) in matrices.items()
+    }
 
 
 def mean_difference(run_a_results: dict, run_b_results: dict, score: str, reps: int = BOOTSTRAP_REPS, seed=0):
     """Mean of ``score`` of A minus that of B (e.g. the S.R. gap, as a fraction, for ``"success"``) with
     its 95 % stratified-bootstrap CI, resampled as :func:`compare` resamples: [lo, point, hi]."""
     _check_same_scenarios(run_a_results, run_b_results)
-    library, _ = _rliable(reps)
-    pair = [score_matrix(run_a_results, score), score_matrix(run_b_results, score)]
     difference = lambda x, y: np.mean(x) - np.mean(y)  # noqa: E731
+    return paired_interval(
+        score_matrix(run_a_results, score), score_matrix(run_b_results, score), difference, reps, seed
+    )
+
+
+def paired_interval(
+    scores_x: np.ndarray, scores_y: np.ndarray, statistic, reps: int = BOOTSTRAP_REPS, seed=0
+):
+    """``statistic(X, Y)`` of two (runs, tasks) score matrices with its 95 % stratified-bootstrap CI
+    (rliable; runs resampled within each task): [lo, point, hi]."""
+    library, _ = _rliable(reps)
     with _global_numpy_seed(seed):
-        point, ci = library.get_interval_estimates({"ab": pair}, difference, reps=reps)
-    return [float(np.ravel(ci["ab"])[0]), float(np.ravel(point["ab"])[0]), float(np.ravel(ci["ab"])[1])]
+        point, ci = library.get_interval_estimates({"ab": [scores_x, scores_y]}, statistic, reps=reps)
+    return [
+        finite_or_none(np.ravel(ci["ab"])[0]),
+        finite_or_none(np.ravel(point["ab"])[0]),
+        finite_or_none(np.ravel(ci["ab"])[1]),
+    ]
