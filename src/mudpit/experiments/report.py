@@ -372,7 +372,7 @@ class Document:
 def _figure(figsize=(6.4, 3.6)):
     from matplotlib.figure import Figure
 
-    return Figure(figsize=figsize)
+    return Figure(figsize=figsize, layout="constrained")  # panels side by side keep their labels apart
 
 
 def _fmt(value, spec=".2f") -> str:
@@ -1044,9 +1044,9 @@ def maps_section(doc: Document, chosen, results):
         for i, mu in enumerate(S_MU_EXTRAP):
             for j, d in enumerate(DEPTHS):
                 if (b, mu, d) in cells:
-                    ax.text(
-                        j, i, f"{cells[b, mu, d][0]:.0%}", ha="center", va="center", fontsize=6, color="w"
-                    )
+                    share, _, completion = cells[b, mu, d]
+                    colour = "k" if completion > 0.6 else "w"  # readable on viridis' light and dark ends
+                    ax.text(j, i, f"{share:.0%}", ha="center", va="center", fontsize=6, color=colour)
         ax.set_xticks(range(len(DEPTHS)), [f"{d:.2f}" for d in DEPTHS], rotation=90, fontsize=7)
         ax.set_yticks(range(len(S_MU_EXTRAP)), [str(mu) for mu in S_MU_EXTRAP])
         ax.set_xlabel("depth (m)")
