@@ -28,7 +28,12 @@ Decisions the paper leaves open:
   it: comparing policies that faced different episodes says nothing), so the floor and the ceiling are
   measured on the same episodes as the policies.
 * **Late phase** of training: the last 20 % of the environment steps, the paper's episodes 8k-10k of
-  10k (Fig. 14's inset).
+  10k (Fig. 14's inset). Its claim (TAMPO's late-phase mean R_TAE is the highest) is decided by the
+  rule below with the seeds' late-phase means as the scores of one task.
+* **Measured** on a shared 2-core CPU (load ~12) with five one-seed runs at the paper's budget (TAMPO
+  twice, SAC, PPO, DDPG): the first report, 14 evaluations and the typical pits, ~40 min, the heuristic
+  and the ceiling (the first programs traced per set) the dearest; regenerating it from the cache, 39 s.
+* ``--sets`` and ``--scenario-limit N`` restrict the evaluation (a quick look, the tests).
 * **Verdict rule** (:func:`verdict_of`): a claim "A beats B" is *supported* when the 95 %
   stratified-bootstrap CI of the probability of improvement P(A > B) on success lies above 0.5, *not
   supported* when it lies below 0.5, *inconclusive* otherwise, and "inconclusive (n seeds)" when either
