@@ -370,6 +370,23 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from mudpit.experiments import reproduce as rp
+
+    plan = rp.read_plan(args.plan) if args.plan else rp.quick_plan() if args.quick else rp.full_plan()
+    if args.plan and args.quick:
+        raise ValueError("give --quick or --plan FILE, not both")
+    rp.reproduce(
+        plan,
+        args.out,
+        report=not args.no_report,
+        ray=args.ray is not None,
+        ray_address=args.ray or None,
+        ray_num_cpus=args.ray_cpus,
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     # choice lists come from the code that owns them
     from mudpit.experiments.rollout import POLICIES
@@ -476,6 +493,16 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print the result as JSON")
     ev.add_argument("--out", help="also write the result to this JSON file")
     ev.set_defaults(func=_cmd_evaluate)
+
+    rp = sub.add_parser("reproduce", help="every training of Section 4, then the report (resumable)")
+    rp.add_argument("--out", required=True, help="output directory: runs/<name>/, plan.json, report/")
+    rp.add_argument("--quick", action="store_true", help="the same trainings on a small budget (minutes)")
+    rp.add_argument("--plan", help="a custom plan (JSON, the form OUT/plan.json records) instead")
+    rp.add_argument("--no-report", action="store_true", help="train only; write no report")
+    ray_help = "each training as a Ray task: a local Ray, or the cluster at ADDRESS"
+    rp.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help=ray_help)
+    rp.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs Ray reserves per training (default 1)")
+    rp.set_defaults(func=_cmd_reproduce)
     return parser
 
 
@@ -491,8 +518,19 @@ def expose_cpu_cores() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
 
 
+def keep_compiled_programs() -> None:
+    """Let JAX keep compiled programs on disk between runs (its persistent compilation cache), so a
+    second ``mudpit`` command skips most compiles: ``$MUDPIT_JAX_CACHE``, else ``~/.cache/mudpit/jax``.
+    Set through JAX's own environment variable, which a user's setting wins over and which child
+    processes (Ray workers) inherit."""
+    if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+        default = Path.home() / ".cache" / "mudpit" / "jax"
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ.get("MUDPIT_JAX_CACHE") or str(default)
+
+
 def main(argv: list[str] | None = None) -> int:
     expose_cpu_cores()
+    keep_compiled_programs()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,374 @@
+"""The paper's whole Section 4 in one command: every training of the protocol, then the report.
+
+``mudpit reproduce [--quick] --out DIR [--ray [ADDRESS]]``
+
+* **The plan** is data (:class:`Plan`, one :class:`Training` per run): the four algorithms with seeds
+  0-4 and the four TAMPO ablations with seeds 0-2, all at the paper's 10,000-episode budget
+  (:func:`full_plan`), or the same eight trainings on a small budget (:func:`quick_plan`: 2 seeds per
+  algorithm, 1 per ablation, 300 episodes), which trains for real in minutes.
+* **Layout.** ``DIR/runs/<name>/`` is exactly what ``mudpit train --algo A [--variant V] --seeds S
+  --episodes E --out DIR/runs/<name>`` makes (:meth:`Training.command` prints it), so a user may run
+  any single training by hand and reproduce takes it as done. ``DIR/plan.json`` records the plan and
+  ``DIR/report/`` receives the report (:func:`mudpit.experiments.report.write_report`).
+* **Resumable.** A training whose checkpoint has reached its budget is skipped (a line says so), an
+  unfinished one resumes from its checkpoint (:func:`~mudpit.experiments.train.train`), a missing one
+  starts. A run directory holding another training (algorithm, variant, config, seeds or budget), or a
+  ``DIR`` started with another plan (``--quick`` into a full one), is refused before anything runs,
+  with a message naming it and what to do. Kill the command at any moment and run it again.
+* **Ray** (``--ray``, the ``mudpit[ray]`` extra): every unfinished training becomes one Ray task of
+  ``num_cpus`` CPUs (default 1), on a local Ray started for the command or on the cluster at
+  ``ADDRESS``. The tasks write into ``DIR`` themselves, so on a cluster ``DIR`` must be on a
+  filesystem every node mounts at the same path (workers on one machine share it anyway).
+
+Measured on this 2-core CPU (shared with other work, load 2-4): ``mudpit reproduce --quick --out
+results/quick --no-report`` trains the eight quick runs in QUICK_WALL (compiles included); the full
+plan is 32 seed-trainings of 2.56 M steps each, about 5-20 min per seed on an idle machine
+(README's training table), i.e. many hours: run it resumably, in parts, or on a cluster with ``--ray``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib.util
+import json
+import os
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+
+from mudpit.experiments import checkpoint
+from mudpit.experiments.io import atomic_write_text
+
+PLAN_FILE = "plan.json"
+PLAN_FORMAT = 1
+#: The paper's training budget per seed (Section 4.1: 10,000 episodes).
+PAPER_EPISODES = 10_000
+#: The quick plan's budget: 300 x T_max = 76,800 environment steps per seed, enough for the
+#: off-policy learners to pass their 5,000 random warm-up transitions and learn for ~70,000 more.
+QUICK_EPISODES = 300
+ALGORITHMS = ("tampo", "sac", "ppo", "ddpg")
+
+
+class ReproduceError(ValueError):
+    """A run directory or plan that does not fit this reproduce; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class Training:
+    """One training of the plan: ``mudpit train --algo algo --variant variant --seeds seeds
+    --episodes episodes --out DIR/runs/name``.
+
+    The last four fields shrink the run below what the command line offers (tests and experiments with
+    a custom ``--plan``); left at their defaults the run is exactly the command's."""
+
+    name: str
+    algo: str
+    variant: str
+    seeds: tuple[int, ...]
+    episodes: int
+    scenario_ids: tuple[str, ...] = ()  # () = the whole training set
+    t_max: int | None = None  # None = EnvConfig's (the paper's 256 steps)
+    config: tuple[tuple[str, float | int | bool], ...] = ()  # algorithm config overrides
+    chunk_iterations: int | None = None  # None = train's ~65,536 steps per chunk
+
+    def __post_init__(self):
+        from mudpit.experiments import train as tr
+
+        if not self.name or "/" in self.name or self.name.startswith("."):
+            raise ReproduceError(f"training name {self.name!r} must be a plain directory name")
+        problems = [
+            (self.algo not in tr.ALGORITHMS, f"unknown algorithm {self.algo!r} ({', '.join(tr.ALGORITHMS)})"),
+            (
+                self.variant not in tr.variants() or (self.variant != "full" and self.algo != "tampo"),
+                f"variant {self.variant!r} is not one of {self.algo}'s",
+            ),
+            (
+                not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0,
+                f"seeds must be distinct and >= 0, got {self.seeds}",
+            ),
+            (self.episodes < 1, f"episodes must be >= 1, got {self.episodes}"),
+        ]
+        for bad, why in problems:
+            if bad:
+                raise ReproduceError(f"training {self.name}: {why}")
+
+    @property
+    def is_command_line(self) -> bool:
+        """True when ``mudpit train`` makes exactly this run (no test-only shrinking)."""
+        return not (self.scenario_ids or self.t_max or self.config or self.chunk_iterations)
+
+    def command(self, runs_dir: Path) -> str:
+        seeds = ",".join(map(str, self.seeds))
+        variant = f" --variant {self.variant}" if self.variant != "full" else ""
+        out = shlex.quote(str(Path(runs_dir) / self.name))
+        budget = f"--seeds {seeds} --episodes {self.episodes}"
+        return f"mudpit train --algo {self.algo}{variant} {budget} --out {out}"
+
+    def to_dict(self) -> dict:
+        return {k: list(map(list, v)) if k == "config" else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Training:
+        fields = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, dict) or set(data) - fields:
+            raise ReproduceError(f"a training must be an object with keys {sorted(fields)}, got {data!r}")
+        data = dict(data)
+        for key in ("seeds", "scenario_ids"):
+            if key in data:
+                data[key] = tuple(data[key])
+        if "config" in data:
+            data["config"] = tuple((str(k), v) for k, v in data["config"])
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Plan:
+    name: str  # "full", "quick" or a custom plan's own name
+    trainings: tuple[Training, ...]
+
+    def __post_init__(self):
+        names = [t.name for t in self.trainings]
+        if not names or len(set(names)) != len(names):
+            raise ReproduceError(f"plan {self.name!r} needs trainings with distinct names, got {names}")
+
+    def to_dict(self) -> dict:
+        return {"format": PLAN_FORMAT, "name": self.name, "trainings": [t.to_dict() for t in self.trainings]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Plan:
+        if not isinstance(data, dict) or data.get("format") != PLAN_FORMAT or "trainings" not in data:
+            raise ReproduceError(f"not a mudpit plan of format {PLAN_FORMAT} (keys format, name, trainings)")
+        return cls(str(data.get("name", "custom")), tuple(Training.from_dict(t) for t in data["trainings"]))
+
+
+def _plan(name: str, algo_seeds: tuple[int, ...], ablation_seeds: tuple[int, ...], episodes: int) -> Plan:
+    from mudpit.experiments.train import variants
+
+    algorithms = [Training(a, a, "full", algo_seeds, episodes) for a in ALGORITHMS]
+    ablations = [
+        Training(f"tampo-{v}", "tampo", v, ablation_seeds, episodes) for v in variants() if v != "full"
+    ]
+    return Plan(name, tuple(algorithms + ablations))
+
+
+def full_plan() -> Plan:
+    """Section 4: TAMPO, SAC, PPO, DDPG with 5 seeds and the four ablations with 3, at 10,000 episodes."""
+    return _plan("full", (0, 1, 2, 3, 4), (0, 1, 2), PAPER_EPISODES)
+
+
+def quick_plan() -> Plan:
+    """The same eight trainings on a small budget: 2 seeds per algorithm, 1 per ablation, 300 episodes."""
+    return _plan("quick", (0, 1), (0,), QUICK_EPISODES)
+
+
+def read_plan(path) -> Plan:
+    """A plan from a JSON file (the form ``DIR/plan.json`` records), refused clearly when malformed."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ReproduceError(f"plan file {path} is unreadable ({err})") from None
+    try:
+        return Plan.from_dict(data)
+    except (TypeError, ReproduceError) as err:
+        raise ReproduceError(f"plan file {path}: {err}") from None
+
+
+# ---- one training ----------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=4)
+def _training_env(scenario_ids: tuple[str, ...], t_max: int | None):
+    """The training environment, as ``mudpit train`` builds it; one per process and world (building
+    the 768-scenario bank takes seconds)."""
+    from mudpit.env.config import EnvConfig
+    from mudpit.env.functional import MudPitEnv
+
+    config = EnvConfig() if t_max is None else EnvConfig(t_max=t_max)
+    return MudPitEnv("train", config=config, scenario_ids=scenario_ids or None)
+
+
+def _algorithm_and_world(t: Training):
+    """(algorithm, env params) of the training."""
+    from mudpit.experiments.train import make_algorithm
+
+    env = _training_env(t.scenario_ids, t.t_max)
+    return make_algorithm(t.algo, env, t.variant, **dict(t.config)), env.default_params
+
+
+def training_status(t: Training, run_dir: Path, algo, env_params) -> str:
+    """``"new"``, ``"unfinished"`` or ``"done"``; a directory holding another run raises
+    :class:`ReproduceError` naming it."""
+    from mudpit.experiments import train as tr
+
+    if not checkpoint.exists(run_dir):
+        return "new"
+    try:
+        meta = checkpoint.read_metadata(run_dir)
+    except checkpoint.CheckpointError as err:
+        raise ReproduceError(f"{err} (it is the plan's training {t.name!r})") from None
+    run = tr.plan(algo, env_params, t.seeds, t.episodes, t.chunk_iterations, t.variant)
+    expected = {
+        "algorithm": algo.name,
+        "variant": t.variant,
+        "config_hash": checkpoint.config_hash(tr.run_description(algo, run, env_params)),
+        "package_version": _package_version(),
+    }
+    differs = [k for k, v in expected.items() if meta.get(k) != v]
+    if differs:
+        found = meta.get("run") or {}
+        raise ReproduceError(
+            f"{run_dir} holds another training than the plan's {t.name!r} (other {', '.join(differs)}; "
+            f"it is {meta.get('algorithm')}/{meta.get('variant')} seeds {found.get('seeds')} episodes "
+            f"{found.get('episodes')}, the plan wants {t.algo}/{t.variant} seeds {list(t.seeds)} episodes "
+            f"{t.episodes}): move or delete {run_dir}, or reproduce into another --out"
+        )
+    return "done" if int(meta.get("iterations", 0)) >= run.iterations else "unfinished"
+
+
+def _package_version() -> str:
+    import mudpit
+
+    return mudpit.__version__
+
+
+def run_training(t: Training, run_dir, show_progress: bool = True) -> dict:
+    """Train (or resume) one training of a plan into ``run_dir``; a JSON-able summary."""
+    from mudpit.experiments.train import train
+
+    algo, env_params = _algorithm_and_world(t)
+    result = train(
+        algo,
+        env_params,
+        t.seeds,
+        t.episodes,
+        run_dir,
+        chunk_iterations=t.chunk_iterations,
+        variant=t.variant,
+        show_progress=show_progress,
+    )
+    return {
+        "name": t.name,
+        "episodes_per_seed": result.episodes_per_seed,
+        "env_steps_per_seed": result.env_steps_per_seed,
+        "wall_s": round(result.wall_s, 1),
+        "success_rate": result.final_success_rate,
+    }
+
+
+def _train_task(training: dict, run_dir: str) -> dict:
+    """A Ray task's body: plain data in and out, so that Ray only ships names and numbers."""
+    return run_training(Training.from_dict(training), Path(run_dir), show_progress=False)
+
+
+# ---- the whole plan --------------------------------------------------------------------------------------
+
+
+def check_plan_file(plan: Plan, out_dir: Path) -> bool:
+    """True when ``out_dir/plan.json`` records ``plan``, False when there is none; a directory started
+    with another plan is refused."""
+    path = out_dir / PLAN_FILE
+    if not path.exists():
+        return False
+    recorded = read_plan(path)
+    if recorded != plan:
+        raise ReproduceError(
+            f"{out_dir} was started with the {recorded.name!r} plan ({path}), this command runs the "
+            f"{plan.name!r} plan: rerun it as it was started, or reproduce into another --out"
+        )
+    return True
+
+
+def reproduce(
+    plan: Plan,
+    out_dir,
+    *,
+    report: bool = True,
+    ray: bool = False,
+    ray_address: str | None = None,
+    ray_num_cpus: float = 1.0,
+    show_progress: bool = True,
+    echo=print,
+) -> dict:
+    """Run every training of ``plan`` not yet done under ``out_dir/runs``, then write the report.
+
+    Everything is checked before anything runs: the plan file, every existing run directory, and (when
+    ``report``) that the report module is installed. Returns ``{"trainings": {name: status or
+    summary}, "report": path or None}``."""
+    out_dir = Path(out_dir)
+    runs_dir = out_dir / "runs"
+    if report and importlib.util.find_spec("mudpit.experiments.report") is None:
+        raise ReproduceError("this mudpit has no report module (mudpit.experiments.report); use --no-report")
+    if ray:
+        _import_ray()
+    recorded = check_plan_file(plan, out_dir)
+    todo, summary = [], {}
+    for t in plan.trainings:
+        run_dir = runs_dir / t.name
+        status = training_status(t, run_dir, *_algorithm_and_world(t))
+        if status == "done":
+            echo(f"{t.name}: finished in {run_dir}, skipped")
+            summary[t.name] = "skipped"
+        else:
+            todo.append(t)
+    if not recorded:
+        atomic_write_text(out_dir / PLAN_FILE, json.dumps(plan.to_dict(), indent=1))
+    for t in todo:
+        verb = "resuming" if checkpoint.exists(runs_dir / t.name) else "starting"
+        command = t.command(runs_dir) if t.is_command_line else "a custom plan's training"
+        echo(f"{t.name}: {verb} ({command})")
+    if ray:
+        summary |= _run_on_ray(todo, runs_dir, ray_address, ray_num_cpus, echo)
+    else:
+        for t in todo:
+            summary[t.name] = run_training(t, runs_dir / t.name, show_progress)
+            echo(_done_line(summary[t.name]))
+    report_path = None
+    if report:
+        from mudpit.experiments.report import write_report
+
+        report_path = write_report(runs_dir=runs_dir, out_dir=out_dir / "report", progress=show_progress)
+        echo(f"report: {report_path}")
+    return {"trainings": summary, "report": None if report_path is None else str(report_path)}
+
+
+def _done_line(s: dict) -> str:
+    episodes = ", ".join(f"{n:,}" for n in s["episodes_per_seed"])
+    return (
+        f"{s['name']}: done, {episodes} episodes per seed, {s['env_steps_per_seed']:,} env steps per seed, "
+        f"{s['wall_s']:.0f} s, success over the last 500 episodes {100 * s['success_rate']:.1f} %"
+    )
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ReproduceError("--ray needs Ray: pip install 'mudpit[ray]'") from None
+    return ray
+
+
+def _run_on_ray(todo, runs_dir: Path, address: str | None, num_cpus: float, echo) -> dict:
+    """Each training as one Ray task; the driver waits for them as they finish. A Ray already started
+    by the caller is used as it is; one started here is shut down here."""
+    ray = _import_ray()
+    if num_cpus <= 0:
+        raise ReproduceError(f"--ray-cpus must be > 0, got {num_cpus}")
+    started_here = not ray.is_initialized()
+    if started_here:
+        # the workers compile through the same persistent cache as this process, when one is set
+        env = {k: os.environ[k] for k in ("JAX_COMPILATION_CACHE_DIR", "XLA_FLAGS") if k in os.environ}
+        ray.init(address=address, runtime_env={"env_vars": env} if env else None)
+    try:
+        task = ray.remote(num_cpus=num_cpus)(_train_task)
+        pending = {task.remote(t.to_dict(), str(runs_dir / t.name)): t.name for t in todo}
+        done = {}
+        while pending:
+            (ready,), _ = ray.wait(list(pending), num_returns=1)
+            name = pending.pop(ready)
+            done[name] = ray.get(ready)
+            echo(_done_line(done[name]))
+        return done
+    finally:
+        if started_here:
+            ray.shutdown()

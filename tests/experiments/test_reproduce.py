@@ -1,0 +1,180 @@
+"""`mudpit reproduce`: the plans, resume after a kill -9, refusal of foreign runs and plans, the report call,
+and the trainings as Ray tasks. Trainings are test_train.py's tiny TAMPO (T_max 16, 8 envs x 16 steps), so
+they share its compiled programs through the persistent cache."""
+
+import dataclasses
+import importlib.machinery
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import types
+
+import jax
+import pytest
+
+from mudpit.experiments import checkpoint
+from mudpit.experiments import reproduce as rp
+
+SMALL = (("num_envs", 8), ("rollout_steps", 16), ("minibatches", 2))
+TINY = {"scenario_ids": ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16"), "t_max": 16, "config": SMALL}
+#: 128 steps per iteration: "first" is 4 iterations, "second" 24, each iteration its own chunk, so the
+#: second is killed between two of its checkpoints.
+FIRST = rp.Training("first", "tampo", "full", (0,), 32, chunk_iterations=1, **TINY)
+SECOND = rp.Training("second", "tampo", "full", (1,), 192, chunk_iterations=1, **TINY)
+TINY_PLAN = rp.Plan("tiny", (FIRST, SECOND))
+ITERATIONS = {"first": 4, "second": 24}
+
+
+def test_full_plan_is_section_4():
+    plan = rp.full_plan()
+    by_name = {t.name: t for t in plan.trainings}
+    assert list(by_name)[:4] == ["tampo", "sac", "ppo", "ddpg"]
+    assert all(by_name[a].seeds == (0, 1, 2, 3, 4) for a in ("tampo", "sac", "ppo", "ddpg"))
+    ablations = {"tampo-no-uncertainty", "tampo-no-progress", "tampo-no-terrain", "tampo-fixed-alpha"}
+    assert set(by_name) - {"tampo", "sac", "ppo", "ddpg"} == ablations
+    assert all(len(by_name[a].seeds) >= 3 and by_name[a].algo == "tampo" for a in ablations)
+    assert {t.episodes for t in plan.trainings} == {10_000}
+    assert all(t.is_command_line for t in plan.trainings)
+    assert by_name["tampo-no-terrain"].command("out/runs") == (
+        "mudpit train --algo tampo --variant no-terrain --seeds 0,1,2 --episodes 10000 "
+        "--out out/runs/tampo-no-terrain"
+    )
+
+
+def test_quick_plan_has_the_same_trainings_on_a_small_budget():
+    full, quick = rp.full_plan(), rp.quick_plan()
+    strip = lambda t: (t.name, t.algo, t.variant)  # noqa: E731
+    assert [strip(t) for t in quick.trainings] == [strip(t) for t in full.trainings]
+    assert all(t.episodes < 1000 and len(t.seeds) >= 1 for t in quick.trainings)
+
+
+def test_plan_round_trips_through_json_and_bad_plans_are_refused(tmp_path):
+    assert rp.Plan.from_dict(json.loads(json.dumps(TINY_PLAN.to_dict()))) == TINY_PLAN
+    with pytest.raises(rp.ReproduceError, match="distinct names"):
+        rp.Plan("twice", (FIRST, FIRST))
+    with pytest.raises(rp.ReproduceError, match="variant 'no-terrain' is not one of sac"):
+        rp.Training("x", "sac", "no-terrain", (0,), 10)
+    with pytest.raises(rp.ReproduceError, match="unknown algorithm"):
+        rp.Training("x", "td3", "full", (0,), 10)
+    bad = tmp_path / "plan.json"
+    bad.write_text('{"format": 1, "trainings": [{"name": "x", "algo": "ppo", "colour": 1}]}')
+    with pytest.raises(rp.ReproduceError, match=f"plan file {bad}.*keys"):
+        rp.read_plan(bad)
+    bad.write_text("{not json")
+    with pytest.raises(rp.ReproduceError, match="unreadable"):
+        rp.read_plan(bad)
+
+
+def _iterations(run_dir) -> int:
+    return int(checkpoint.read_metadata(run_dir)["iterations"])
+
+
+def _worker_env() -> dict:
+    """This process's environment and its compilation cache, for child processes and Ray workers."""
+    return {**os.environ, "JAX_COMPILATION_CACHE_DIR": jax.config.jax_compilation_cache_dir}
+
+
+def _reproduce_process(plan_file, out, log):
+    cmd = [sys.executable, "-m", "mudpit.cli", "reproduce", "--plan", str(plan_file), "--out", str(out)]
+    with open(log, "w") as f:  # a file, not a pipe: a full pipe would block the child
+        return subprocess.Popen([*cmd, "--no-report"], stdout=f, stderr=subprocess.STDOUT, env=_worker_env())
+
+
+@pytest.fixture(scope="module")
+def killed_and_rerun(tmp_path_factory):
+    """A reproduce killed (SIGKILL) while its second training runs, after its first finished; then rerun."""
+    out = tmp_path_factory.mktemp("reproduce")
+    plan_file = out.parent / f"{out.name}-plan.json"
+    plan_file.write_text(json.dumps(TINY_PLAN.to_dict()))
+    first_dir, second_dir = out / "runs" / "first", out / "runs" / "second"
+    logs = [out.parent / f"{out.name}-{i}.log" for i in (1, 2)]
+    proc = _reproduce_process(plan_file, out, logs[0])
+    deadline = time.monotonic() + 600
+    try:
+        while not (checkpoint.exists(second_dir) and _iterations(second_dir) >= 1):
+            assert proc.poll() is None, logs[0].read_text()
+            assert time.monotonic() < deadline, "the second training never wrote a checkpoint"
+            time.sleep(0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    killed_at = _iterations(second_dir)
+    first_meta = (first_dir / checkpoint.METADATA).read_bytes()
+    rerun = _reproduce_process(plan_file, out, logs[1])
+    rerun.wait(timeout=600)
+    output = logs[1].read_text()
+    assert rerun.returncode == 0, output
+    return out, killed_at, first_meta, output
+
+
+def test_reproduce_resumes_after_a_kill(killed_and_rerun):
+    out, killed_at, first_meta, output = killed_and_rerun
+    assert 1 <= killed_at < ITERATIONS["second"], "killed while the second training ran"
+    assert "first: finished" in output and "skipped" in output
+    assert "second: resuming" in output
+    assert (out / "runs" / "first" / checkpoint.METADATA).read_bytes() == first_meta  # not retrained
+    for t in TINY_PLAN.trainings:
+        meta = checkpoint.read_metadata(out / "runs" / t.name)
+        assert meta["iterations"] == ITERATIONS[t.name]
+        assert meta["env_steps_per_seed"] == t.episodes * t.t_max  # the whole budget
+        assert meta["run"]["seeds"] == list(t.seeds)
+    assert rp.read_plan(out / rp.PLAN_FILE) == TINY_PLAN
+
+
+def test_another_plan_into_the_same_directory_is_refused(killed_and_rerun):
+    out = killed_and_rerun[0]
+    other = rp.Plan("tiny", (FIRST, dataclasses.replace(SECOND, episodes=64)))
+    with pytest.raises(rp.ReproduceError, match=r"started with the 'tiny' plan .*another --out"):
+        rp.reproduce(other, out, report=False)
+
+
+def test_a_run_directory_of_another_training_is_refused(killed_and_rerun, tmp_path):
+    shutil.copytree(killed_and_rerun[0] / "runs" / "first", tmp_path / "runs" / "first")
+    other_seeds = rp.Plan("tiny", (dataclasses.replace(FIRST, seeds=(0, 1)),))
+    with pytest.raises(rp.ReproduceError, match=r"runs/first holds another training .*seeds \[0\].*\[0, 1\]"):
+        rp.reproduce(other_seeds, tmp_path, report=False)
+    assert not (tmp_path / rp.PLAN_FILE).exists()  # nothing recorded for a refused plan
+
+
+def test_the_report_is_written_from_the_runs(killed_and_rerun, monkeypatch, tmp_path):
+    """Every training done, reproduce calls write_report(runs_dir=DIR/runs, out_dir=DIR/report). The report
+    module is another part of the package; its own tests cover what it writes."""
+    out = tmp_path / "done"
+    shutil.copytree(killed_and_rerun[0], out)
+    calls = []
+    report = types.ModuleType("mudpit.experiments.report")
+    report.__spec__ = importlib.machinery.ModuleSpec(report.__name__, None)
+    report.write_report = lambda **kw: calls.append(kw) or kw["out_dir"] / "report.md"
+    monkeypatch.setitem(sys.modules, report.__name__, report)
+    lines = []
+    result = rp.reproduce(TINY_PLAN, out, show_progress=False, echo=lines.append)
+    assert result["trainings"] == {"first": "skipped", "second": "skipped"}
+    assert calls == [{"runs_dir": out / "runs", "out_dir": out / "report", "progress": False}]
+    assert lines[-1] == f"report: {out / 'report' / 'report.md'}"
+
+
+def test_without_the_report_module_nothing_runs(tmp_path, monkeypatch):
+    monkeypatch.setattr(rp.importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(rp.ReproduceError, match="--no-report"):
+        rp.reproduce(TINY_PLAN, tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow  # 5.5 min on this 2-core CPU under load: Ray's start, then each worker builds its world
+def test_trainings_run_as_ray_tasks(tmp_path):
+    ray = pytest.importorskip("ray")
+    plan = rp.Plan("tiny-ray", (FIRST, dataclasses.replace(SECOND, episodes=64)))
+    ray.init(num_cpus=2, include_dashboard=False, runtime_env={"env_vars": _worker_env()})
+    try:
+        lines = []
+        result = rp.reproduce(plan, tmp_path, report=False, ray=True, echo=lines.append)
+    finally:
+        ray.shutdown()
+    for t in plan.trainings:
+        assert result["trainings"][t.name]["env_steps_per_seed"] == t.episodes * t.t_max
+        assert checkpoint.read_metadata(tmp_path / "runs" / t.name)["env_steps_per_seed"] == t.episodes * 16
+    assert sum("done" in line for line in lines) == 2
