@@ -321,12 +321,18 @@ def _cmd_evaluate(args) -> int:
 
     if args.run is not None and args.policy is not None:
         raise ValueError("give --run (a trained policy) or --policy (a reference controller), not both")
-    if args.run is None and args.policy is None:
-        raise ev.shipped_policy_error()
-    config = ev.run_env_config(args.run) if args.run else EnvConfig()
+    shipped = args.run is None and args.policy is None
+    if shipped:
+        from mudpit.experiments import exported
+
+        config = exported.policy_env_config()
+    else:
+        config = ev.run_env_config(args.run) if args.run else EnvConfig()
     scenarios = ev.scenarios_of(args.set, args.scenarios, config)
     try:
-        if args.run:
+        if shipped:
+            res = exported.evaluate_policy(scenarios, reps=args.reps)
+        elif args.run:
             res = ev.evaluate_run(args.run, scenarios, reps=args.reps)
         elif args.policy == "ceiling":
             planner = ev.CEILING_PLANNER if args.planner else None
@@ -384,6 +390,15 @@ def _cmd_reproduce(args) -> int:
         ray_address=args.ray or None,
         ray_num_cpus=args.ray_cpus,
     )
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from mudpit.experiments.exported import export_policy
+
+    out = export_policy(args.run, args.seed, args.out, command=args.train_command, commit=args.commit)
+    size = sum(f.stat().st_size for f in out.iterdir())
+    print(f"wrote {out} ({size / 1e6:.2f} MB): seed {args.seed} of {args.run}")
     return 0
 
 
@@ -482,7 +497,11 @@ def build_parser() -> argparse.ArgumentParser:
     from mudpit.experiments.evaluate import BOOTSTRAP_REPS, REFERENCE_POLICIES
 
     ev = sub.add_parser("evaluate", help="S.R., A.E.T., A.C.R. and more of every seed on a scenario set")
-    ev.add_argument("--run", help="run directory of `mudpit train` (its mean-action policy, every seed)")
+    ev.add_argument(
+        "--run",
+        help="run directory of `mudpit train` (its mean-action policy, every seed; default: the TAMPO "
+        "policy shipped with mudpit)",
+    )
     ev.add_argument("--policy", choices=REFERENCE_POLICIES, help="a reference controller instead of --run")
     where = ev.add_mutually_exclusive_group(required=True)
     where.add_argument("--set", choices=SET_NAMES, help="a scenario set of the paper")
@@ -503,6 +522,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help=ray_help)
     rp.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs Ray reserves per training (default 1)")
     rp.set_defaults(func=_cmd_reproduce)
+
+    ex = sub.add_parser("export", help="one seed's inference parameters of a run, for evaluation elsewhere")
+    ex.add_argument("--run", required=True, help="run directory of `mudpit train`")
+    ex.add_argument("--seed", type=int, default=0, help="the seed to export (default 0)")
+    ex.add_argument("--out", required=True, help="directory to write (actor.msgpack, policy.json)")
+    ex.add_argument("--train-command", help="the command that trained the run (default: its mudpit train)")
+    ex.add_argument("--commit", help="git commit it was trained at (default: this source tree's)")
+    ex.set_defaults(func=_cmd_export)
     return parser
 
 

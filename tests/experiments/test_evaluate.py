@@ -304,9 +304,7 @@ def test_corrupt_or_foreign_runs_are_refused(tiny_run, pits_csv, tmp_path, capsy
     assert "not a `mudpit train` run directory" in capsys.readouterr().err
 
 
-def test_without_run_or_policy_the_shipped_policy_is_missing(pits_csv, capsys):
-    assert main(["evaluate", "--set", "interp"]) == 2
-    assert "no trained TAMPO policy ships" in capsys.readouterr().err
+def test_run_and_policy_together_are_refused(capsys):
     assert main(["evaluate", "--set", "interp", "--policy", "heuristic", "--run", "x"]) == 2
     assert "not both" in capsys.readouterr().err
 

@@ -210,14 +210,6 @@ def run_env_config(run_dir) -> EnvConfig:
     return evaluation_config(EnvConfig.from_dict(description.get("env", {})))
 
 
-def shipped_policy_error() -> ValueError:
-    return ValueError(
-        "no trained TAMPO policy ships with this version of mudpit yet: evaluate a run directory with "
-        "--run runs/NAME (from `mudpit train`) or a reference controller with --policy "
-        f"{{{','.join(REFERENCE_POLICIES)}}}"
-    )
-
-
 # ---- user-described pits ---------------------------------------------------------------------------------
 
 CSV_REQUIRED = ("mu_base", "b_m", "depth")

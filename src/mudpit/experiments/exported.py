@@ -1,0 +1,204 @@
+"""Exported policies: one seed's inference parameters of a trained run, and the TAMPO policy that ships.
+
+``mudpit export --run runs/NAME --seed 0 --out DIR`` writes a directory of two files, both without
+pickle:
+
+* ``actor.msgpack`` - the actor's flax params (``flax.serialization.msgpack_serialize``: plain arrays);
+* ``policy.json`` - what they are: algorithm, variant and seed, the run's description (algorithm config,
+  env config, world, training scenarios, budget), the episodes the seed trained, the command that
+  trained it, the git commit it was trained at, and the actor file's size and SHA-256.
+
+That is all inference needs. The policy has no observation normalisation of its own: Eq. (7)'s
+normalisation belongs to the environment and is fixed by the env config the description carries, so
+the policy is evaluated under that config. :func:`load_policy` returns the same
+:class:`~mudpit.experiments.evaluate.TrainedRun` as a run directory (one seed), so an export is evaluated
+through the same policy interface and the same program; it refuses a file that was altered, one of
+another format, and a world (the vehicle knobs) other than the one the policy was trained in.
+
+The package ships one export, :data:`SHIPPED_POLICY`: seed 0 of a full-budget TAMPO run on the default
+world (its ``policy.json`` names the command and commit). ``mudpit evaluate`` without ``--run``
+evaluates it and ``mudpit run`` puts it beside the recovery heuristic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib.resources
+import json
+import subprocess
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import MudPitEnv
+from mudpit.experiments import checkpoint
+from mudpit.experiments import evaluate as ev
+from mudpit.experiments.io import atomic_write_bytes, atomic_write_text
+from mudpit.experiments.train import make_algorithm, world_description
+
+EXPORT_FORMAT = 1
+ACTOR_FILE = "actor.msgpack"
+DESCRIPTION_FILE = "policy.json"
+#: The TAMPO policy shipped as package data.
+SHIPPED_POLICY = Path(str(importlib.resources.files("mudpit") / "data" / "tampo"))
+
+
+class ExportError(ValueError):
+    """An export that cannot be used; the message says which check failed."""
+
+
+def export_policy(run_dir, seed: int, out, *, command: str | None = None, commit: str | None = None) -> Path:
+    """Write seed ``seed`` of the ``mudpit train`` run in ``run_dir`` as an export in ``out``.
+
+    ``command`` defaults to the ``mudpit train`` command that makes the run, which is exact only when
+    the run used ``mudpit train``'s defaults (checked: otherwise pass it). ``commit`` defaults to the
+    git commit of the source tree this package runs from; pass the one the run was trained at when
+    that differs."""
+    run_dir = Path(run_dir)
+    if not checkpoint.exists(run_dir):
+        raise ExportError(f"{run_dir} holds no {checkpoint.METADATA}: not a `mudpit train` run directory")
+    meta = checkpoint.read_metadata(run_dir)
+    description = meta.get("run")
+    if description is None:
+        raise ExportError(f"{run_dir}: its checkpoint predates stored run descriptions; train it again")
+    if seed not in description["seeds"]:
+        raise ExportError(f"{run_dir} has seeds {description['seeds']}, not {seed}")
+    config = ev.run_env_config(run_dir)
+    scenario = ev.scenarios_of("train", config=config)[:1]  # the state's shapes need any bank
+    run = ev.load_run(run_dir, ev.env_params_for(scenario, config))
+    index = run.seeds.index(seed)
+    actor = jax.tree.map(lambda x: np.asarray(x[index]), run.params)
+    data = serialization.msgpack_serialize(serialization.to_state_dict(actor))
+    payload = {
+        "format": EXPORT_FORMAT,
+        "algorithm": meta["algorithm"],
+        "variant": meta["variant"],
+        "seed": seed,
+        "package_version": meta["package_version"],
+        "trained": {
+            "command": command or _train_command(run_dir, meta),
+            "commit": commit or _source_commit(),
+            "episodes": meta["episodes_per_seed"][index],
+            "env_steps": meta["env_steps_per_seed"],
+        },
+        "run": description,
+        "actor_bytes": len(data),
+        "actor_sha256": hashlib.sha256(data).hexdigest(),
+    }
+    out = Path(out)
+    atomic_write_bytes(out / ACTOR_FILE, data)
+    atomic_write_text(out / DESCRIPTION_FILE, json.dumps(payload, indent=1))
+    return out
+
+
+def _train_command(run_dir: Path, meta: dict) -> str:
+    description = meta["run"]
+    algo = make_algorithm(meta["algorithm"], MudPitEnv(), meta["variant"])
+    defaults = dataclasses.asdict(algo.config) == description["config"]
+    if not defaults or description["env"] != EnvConfig().to_dict():
+        raise ExportError(
+            f"{run_dir} was not trained with mudpit train's default config; pass the command that trained it"
+        )
+    variant = f" --variant {meta['variant']}" if meta["variant"] != "full" else ""
+    seeds = ",".join(map(str, description["seeds"]))
+    budget = f"--seeds {seeds} --episodes {description['episodes']}"
+    return f"mudpit train --algo {meta['algorithm']}{variant} {budget} --out {run_dir}"
+
+
+def _source_commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, check=True)
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--", "."], capture_output=True
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not run from a git checkout)"
+    return head.stdout.decode().strip() + (" (with uncommitted changes)" if dirty.stdout.strip() else "")
+
+
+def read_description(path=SHIPPED_POLICY) -> dict:
+    """An export's ``policy.json``, refused (``ExportError``) when unreadable or of another format."""
+    file = Path(path) / DESCRIPTION_FILE
+    try:
+        payload = json.loads(file.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ExportError(f"exported policy {file} is unreadable ({err})") from None
+    if not isinstance(payload, dict) or payload.get("format") != EXPORT_FORMAT or "run" not in payload:
+        raise ExportError(f"{file} is not a mudpit exported policy of format {EXPORT_FORMAT}")
+    return payload
+
+
+def policy_env_config(path=SHIPPED_POLICY) -> EnvConfig:
+    """The MDP the exported policy was trained on, without heading noise (a test's)."""
+    return ev.evaluation_config(EnvConfig.from_dict(read_description(path)["run"]["env"]))
+
+
+def load_policy(path, env_params) -> ev.TrainedRun:
+    """The exported policy as a one-seed :class:`~mudpit.experiments.evaluate.TrainedRun`, after every
+    check: format, the actor file's size and hash, its arrays against the actor's, and the world."""
+    path = Path(path)
+    payload = read_description(path)
+    description = payload["run"]
+    here = world_description(env_params)
+    if description["world"] != here:
+        raise ExportError(
+            f"the policy in {path} was trained in a world with other vehicle knobs ({description['world']}) "
+            f"than this one ({here}); evaluate it with the vehicle it was trained with, or train and "
+            "export a policy for this world"
+        )
+    data = _read_actor(path, payload)
+    env = MudPitEnv(config=env_params.config)
+    algo = make_algorithm(payload["algorithm"], env, payload["variant"], **description["config"])
+    obs = jnp.zeros(env.observation_space(env_params).shape, jnp.float32)
+    template = jax.eval_shape(algo.actor.init, jax.random.PRNGKey(0), obs)
+    try:
+        stored = serialization.msgpack_restore(data)
+        params = serialization.from_state_dict(template, stored)
+    except Exception as err:  # msgpack and flax raise several types for damaged or foreign input
+        raise ExportError(f"{path / ACTOR_FILE} does not hold this actor's params ({err})") from None
+    for ref, leaf in zip(jax.tree.leaves(template), jax.tree.leaves(params), strict=True):
+        if np.shape(leaf) != ref.shape or np.asarray(leaf).dtype != ref.dtype:
+            raise ExportError(
+                f"{path / ACTOR_FILE}: an array is {np.asarray(leaf).dtype}{list(np.shape(leaf))}, the actor "
+                f"expects {ref.dtype}{list(ref.shape)}"
+            )
+    batched = jax.tree.map(lambda x: jnp.asarray(x)[None], params)
+    meta = {k: payload[k] for k in ("algorithm", "variant", "package_version")}
+    return ev.TrainedRun(algo.policy, batched, [payload["seed"]], {**meta, "run": description}, True)
+
+
+def _read_actor(path: Path, payload: dict) -> bytes:
+    file = path / ACTOR_FILE
+    try:
+        data = file.read_bytes()
+    except OSError as err:
+        raise ExportError(f"exported actor {file} is missing ({err})") from None
+    if len(data) != payload.get("actor_bytes") or hashlib.sha256(data).hexdigest() != payload.get(
+        "actor_sha256"
+    ):
+        raise ExportError(
+            f"exported actor {file} is truncated or corrupt ({len(data)} bytes, expected "
+            f"{payload.get('actor_bytes')}, or its SHA-256 differs)"
+        )
+    return data
+
+
+def evaluate_policy(scenarios, path=SHIPPED_POLICY, reps: int = ev.BOOTSTRAP_REPS) -> dict:
+    """The exported policy on ``scenarios`` under its own MDP: the result dict of
+    :func:`~mudpit.experiments.evaluate.evaluate`, with ``run`` saying what was evaluated."""
+    env_params = ev.env_params_for(scenarios, policy_env_config(path))
+    policy = load_policy(path, env_params)
+    payload = read_description(path)
+    label = f"{payload['algorithm']}/{payload['variant']} (exported seed {payload['seed']})"
+    res = ev.evaluate(env_params, policy.policy, policy.params, policy.seeds, label=label, reps=reps)
+    res["run"] = {
+        "exported": str(path),
+        **{k: payload[k] for k in ("algorithm", "variant", "seed", "trained")},
+    }
+    return res

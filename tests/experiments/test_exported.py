@@ -1,0 +1,110 @@
+"""Exported policies: an export acts exactly as its run's seed, damaged or foreign exports are refused, and
+the shipped TAMPO policy loads in the default world and escapes an easy pit. The tiny run is
+test_evaluate.py's (same MDP, config and seeds), so the modules share compiled programs."""
+
+import json
+import shutil
+
+import pytest
+
+from mudpit.cli import main
+from mudpit.env.config import EnvConfig
+from mudpit.env.functional import MudPitEnv
+from mudpit.experiments import evaluate as ev
+from mudpit.experiments import exported as ex
+from mudpit.experiments.train import make_algorithm, train
+
+RUN_T_MAX, RUN_EPISODES, RUN_CHUNK = 16, 32, 2
+TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
+SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
+PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n"
+COMMAND = "mudpit train --algo tampo --seeds 3,1 (tiny test config)"
+
+
+@pytest.fixture(scope="module")
+def pits(tmp_path_factory):
+    path = tmp_path_factory.mktemp("pits") / "pits.csv"
+    path.write_text(PITS_CSV)
+    return ev.read_scenarios_csv(path)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
+    algo = make_algorithm("tampo", env, **SMALL)
+    out = tmp_path_factory.mktemp("run")
+    train(algo, env.default_params, (3, 1), RUN_EPISODES, out, RUN_CHUNK, show_progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def export(tiny_run, tmp_path_factory):
+    return ex.export_policy(tiny_run, 1, tmp_path_factory.mktemp("export"), command=COMMAND, commit="abc123")
+
+
+def test_export_acts_exactly_as_its_seed_of_the_run(tiny_run, export, pits):
+    run = ev.evaluate_run(tiny_run, pits, reps=0)
+    alone = ex.evaluate_policy(pits, export, reps=0)
+    mine = [{k: v for k, v in e.items() if k != "seed"} for e in run["episodes"] if e["seed"] == 1]
+    assert [{k: v for k, v in e.items() if k != "seed"} for e in alone["episodes"]] == mine
+    assert alone["seeds"] == [1] and alone["env_config"]["t_max"] == RUN_T_MAX
+    assert alone["run"]["trained"]["command"] == COMMAND and alone["run"]["trained"]["commit"] == "abc123"
+
+
+def test_export_holds_inference_parameters_only(export):
+    description = ex.read_description(export)
+    assert sorted(p.name for p in export.iterdir()) == [ex.ACTOR_FILE, ex.DESCRIPTION_FILE]
+    assert description["actor_bytes"] == (export / ex.ACTOR_FILE).stat().st_size < 2_000_000
+    assert description["run"]["world"] and description["trained"]["episodes"] > 0
+
+
+def test_export_of_a_non_default_run_needs_its_command(tiny_run, tmp_path):
+    with pytest.raises(ex.ExportError, match="default config; pass the command"):
+        ex.export_policy(tiny_run, 1, tmp_path)
+    with pytest.raises(ex.ExportError, match=r"has seeds \[3, 1\], not 7"):
+        ex.export_policy(tiny_run, 7, tmp_path, command=COMMAND)
+
+
+def test_damaged_or_foreign_exports_are_refused(export, pits, tmp_path):
+    env_params = ev.env_params_for(pits, ex.policy_env_config(export))
+
+    def altered(name, change):
+        bad = tmp_path / name
+        shutil.copytree(export, bad)
+        change(bad)
+        return bad
+
+    truncated = altered("truncated", lambda d: (d / ex.ACTOR_FILE).write_bytes(b"\x80"))
+    with pytest.raises(ex.ExportError, match="truncated or corrupt"):
+        ex.load_policy(truncated, env_params)
+
+    def other_world(d):
+        payload = json.loads((d / ex.DESCRIPTION_FILE).read_text())
+        payload["run"]["world"] = {**payload["run"]["world"], "tractive_fraction": 0.31}
+        (d / ex.DESCRIPTION_FILE).write_text(json.dumps(payload))
+
+    with pytest.raises(ex.ExportError, match="world with other vehicle knobs"):
+        ex.load_policy(altered("world", other_world), env_params)
+    with pytest.raises(ex.ExportError, match="not a mudpit exported policy"):
+        ex.load_policy(altered("format", lambda d: (d / ex.DESCRIPTION_FILE).write_text("{}")), env_params)
+    with pytest.raises(ex.ExportError, match="unreadable"):
+        ex.load_policy(tmp_path / "nothing", env_params)
+
+
+def test_the_shipped_policy_is_a_full_budget_tampo_run(capsys):
+    description = ex.read_description(ex.SHIPPED_POLICY)
+    assert (description["algorithm"], description["variant"]) == ("tampo", "full")
+    assert description["run"]["episodes"] == 10_000 and description["trained"]["env_steps"] >= 2_560_000
+    assert description["trained"]["command"].startswith("mudpit train --algo tampo")
+    assert len(description["trained"]["commit"]) >= 7
+    assert sum(f.stat().st_size for f in ex.SHIPPED_POLICY.iterdir()) < 2_000_000
+
+
+def test_evaluate_without_run_evaluates_the_shipped_policy(tmp_path, capsys):
+    """In the default world, and it escapes the easiest pit (dry-ish, shallow, wide) as TAMPO should."""
+    pits = tmp_path / "easy.csv"
+    pits.write_text("mu_base,b_m,depth,id\n0.70,3.3,0.16,easy\n")
+    assert main(["evaluate", "--scenarios", str(pits), "--reps", "0", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["policy"].startswith("tampo/full") and res["run"]["exported"] == str(ex.SHIPPED_POLICY)
+    assert res["episodes"][0]["success"]
