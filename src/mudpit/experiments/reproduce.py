@@ -196,9 +196,9 @@ def _algorithm_and_world(t: Training):
     return make_algorithm(t.algo, env, t.variant, **dict(t.config)), env.default_params
 
 
-def training_status(t: Training, run_dir: Path, algo, env_params) -> str:
+def training_status(t: Training, run_dir: Path) -> str:
     """``"new"``, ``"unfinished"`` or ``"done"``; a directory holding another run raises
-    :class:`ReproduceError` naming it."""
+    :class:`ReproduceError` naming it. Only an existing checkpoint needs the training's world built."""
     from mudpit.experiments import train as tr
 
     if not checkpoint.exists(run_dir):
@@ -207,6 +207,7 @@ def training_status(t: Training, run_dir: Path, algo, env_params) -> str:
         meta = checkpoint.read_metadata(run_dir)
     except checkpoint.CheckpointError as err:
         raise ReproduceError(f"{err} (it is the plan's training {t.name!r})") from None
+    algo, env_params = _algorithm_and_world(t)
     run = tr.plan(algo, env_params, t.seeds, t.episodes, t.chunk_iterations, t.variant)
     expected = {
         "algorithm": algo.name,
@@ -305,7 +306,7 @@ def reproduce(
     todo, summary = [], {}
     for t in plan.trainings:
         run_dir = runs_dir / t.name
-        status = training_status(t, run_dir, *_algorithm_and_world(t))
+        status = training_status(t, run_dir)
         if status == "done":
             echo(f"{t.name}: finished in {run_dir}, skipped")
             summary[t.name] = "skipped"
@@ -313,14 +314,11 @@ def reproduce(
             todo.append(t)
     if not recorded:
         atomic_write_text(out_dir / PLAN_FILE, json.dumps(plan.to_dict(), indent=1))
-    for t in todo:
-        verb = "resuming" if checkpoint.exists(runs_dir / t.name) else "starting"
-        command = t.command(runs_dir) if t.is_command_line else "a custom plan's training"
-        echo(f"{t.name}: {verb} ({command})")
     if ray:
         summary |= _run_on_ray(todo, runs_dir, ray_address, ray_num_cpus, echo)
     else:
         for t in todo:
+            echo(_start_line(t, runs_dir))
             summary[t.name] = run_training(t, runs_dir / t.name, show_progress)
             echo(_done_line(summary[t.name]))
     report_path = None
@@ -330,6 +328,12 @@ def reproduce(
         report_path = write_report(runs_dir=runs_dir, out_dir=out_dir / "report", progress=show_progress)
         echo(f"report: {report_path}")
     return {"trainings": summary, "report": None if report_path is None else str(report_path)}
+
+
+def _start_line(t: Training, runs_dir: Path) -> str:
+    verb = "resuming" if checkpoint.exists(runs_dir / t.name) else "starting"
+    command = t.command(runs_dir) if t.is_command_line else "a custom plan's training"
+    return f"{t.name}: {verb} ({command})"
 
 
 def _done_line(s: dict) -> str:
@@ -361,7 +365,10 @@ def _run_on_ray(todo, runs_dir: Path, address: str | None, num_cpus: float, echo
         ray.init(address=address, runtime_env={"env_vars": env} if env else None)
     try:
         task = ray.remote(num_cpus=num_cpus)(_train_task)
-        pending = {task.remote(t.to_dict(), str(runs_dir / t.name)): t.name for t in todo}
+        pending = {}
+        for t in todo:
+            echo(_start_line(t, runs_dir))
+            pending[task.remote(t.to_dict(), str(runs_dir / t.name))] = t.name
         done = {}
         while pending:
             (ready,), _ = ray.wait(list(pending), num_returns=1)
