@@ -87,16 +87,45 @@ def _cmd_scenarios_constraints(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    """The main job (until training lands): the three sets and their constraints, then the recovery
-    heuristic driving the three typical pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
+    """The main job: the TAMPO policy shipped with mudpit on the interpolation and extrapolation sets
+    beside the recovery heuristic and the paper's Table 6, then the heuristic through the three typical
+    pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
+    import json
+    import time
+
+    from mudpit.agents.heuristic import RecoveryHeuristic
+    from mudpit.experiments import evaluate as ev
+    from mudpit.experiments import exported
+    from mudpit.experiments.io import atomic_write_text
     from mudpit.experiments.rollout import rollout
     from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
-    from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, get_scenario
+    from mudpit.tables import PAPER_TABLE6
+    from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, get_scenario, scenario_set
 
-    per_bm, per_set = constraints_report()
-    _print_rows("Scenario sets", per_set)
-    _print_rows("No-interference boundary d_max(b_m), m", per_bm)
+    t0 = time.perf_counter()
     out = Path(args.out)
+    trained = exported.read_description()["trained"]
+    print(f"the shipped TAMPO policy: {trained['command']} (commit {trained['commit'][:12]})", flush=True)
+    config = exported.policy_env_config()  # the heuristic is scored in the policy's own MDP
+    fmt = lambda v, spec=".2f": "-" if v is None else format(v, spec)  # noqa: E731
+    rows = []
+    for set_name in ("interp", "extrap"):
+        env_params = ev.env_params_for(scenario_set(set_name), config)
+        heuristic = ev.evaluate(env_params, RecoveryHeuristic(), (), [0], batched_params=False, reps=0)
+        results = {
+            "TAMPO (shipped, seed 0)": exported.evaluate_policy(env_params, reps=0),
+            "recovery heuristic": heuristic,
+        }
+        for label, res in results.items():
+            name = "tampo" if label.startswith("TAMPO") else "heuristic"
+            atomic_write_text(out / "evaluation" / f"{set_name}-{name}.json", json.dumps(res, indent=1))
+            s = res["per_seed"][0]
+            rows.append({"set": set_name, "controller": label, "S.R. %": fmt(s["sr_pct"]),
+                         "A.E.T. s": fmt(s["aet_s"]), "A.C.R.": fmt(s["acr"], ".1f")})  # fmt: skip
+        paper = PAPER_TABLE6[("TAMPO", set_name)]
+        rows.append({"set": set_name, "controller": "TAMPO, paper (Table 6)", "S.R. %": fmt(paper.sr_pct),
+                     "A.E.T. s": fmt(paper.aet_s), "A.C.R.": fmt(paper.acr, ".1f")})  # fmt: skip
+    _print_rows("The shipped TAMPO policy on the test sets (A.C.R.: each MDP's own reward scale)", rows)
     rows = []
     for sid in TYPICAL_SCENARIOS.values():
         s = get_scenario(sid)
@@ -114,7 +143,7 @@ def _cmd_run(args) -> int:
             }
         )
     _print_rows("Recovery heuristic on the paper's three typical pits", rows)
-    print(f"figures and trajectories under {out}/")
+    print(f"evaluations, figures and trajectories under {out}/ ({time.perf_counter() - t0:.0f} s)")
     return 0
 
 
@@ -331,7 +360,7 @@ def _cmd_evaluate(args) -> int:
     scenarios = ev.scenarios_of(args.set, args.scenarios, config)
     try:
         if shipped:
-            res = exported.evaluate_policy(scenarios, reps=args.reps)
+            res = exported.evaluate_policy(ev.env_params_for(scenarios, config), reps=args.reps)
         elif args.run:
             res = ev.evaluate_run(args.run, scenarios, reps=args.reps)
         elif args.policy == "ceiling":

@@ -44,7 +44,7 @@ def export(tiny_run, tmp_path_factory):
 
 def test_export_acts_exactly_as_its_seed_of_the_run(tiny_run, export, pits):
     run = ev.evaluate_run(tiny_run, pits, reps=0)
-    alone = ex.evaluate_policy(pits, export, reps=0)
+    alone = ex.evaluate_policy(ev.env_params_for(pits, ex.policy_env_config(export)), export, reps=0)
     mine = [{k: v for k, v in e.items() if k != "seed"} for e in run["episodes"] if e["seed"] == 1]
     assert [{k: v for k, v in e.items() if k != "seed"} for e in alone["episodes"]] == mine
     assert alone["seeds"] == [1] and alone["env_config"]["t_max"] == RUN_T_MAX

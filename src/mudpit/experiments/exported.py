@@ -189,10 +189,10 @@ def _read_actor(path: Path, payload: dict) -> bytes:
     return data
 
 
-def evaluate_policy(scenarios, path=SHIPPED_POLICY, reps: int = ev.BOOTSTRAP_REPS) -> dict:
-    """The exported policy on ``scenarios`` under its own MDP: the result dict of
+def evaluate_policy(env_params, path=SHIPPED_POLICY, reps: int = ev.BOOTSTRAP_REPS) -> dict:
+    """The exported policy on the pits of ``env_params``, which should be built under its own MDP
+    (``env_params_for(scenarios, policy_env_config(path))``): the result dict of
     :func:`~mudpit.experiments.evaluate.evaluate`, with ``run`` saying what was evaluated."""
-    env_params = ev.env_params_for(scenarios, policy_env_config(path))
     policy = load_policy(path, env_params)
     payload = read_description(path)
     label = f"{payload['algorithm']}/{payload['variant']} (exported seed {payload['seed']})"
