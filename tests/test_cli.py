@@ -53,13 +53,15 @@ def test_bad_input_is_a_clear_error_not_a_traceback(tmp_path, capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # three compiled 256-step rollouts: 5 min on this 2-core CPU under load
 def test_run_puts_the_shipped_policy_beside_the_heuristic_and_the_paper(tmp_path, capsys, monkeypatch):
     """The main job on two pits per test set and one typical pit (the whole sets take minutes)."""
     from mudpit.terrain import scenarios
 
     whole = scenarios.scenario_set
+    pit = whole("extrap")[0].id
     monkeypatch.setattr(scenarios, "scenario_set", lambda name, *a: whole(name, *a)[:2])
-    monkeypatch.setattr(scenarios, "TYPICAL_SCENARIOS", {"easy": "extrap-mu0.68-b3.3-d0.50"})
+    monkeypatch.setattr(scenarios, "TYPICAL_SCENARIOS", {"easy": pit})
     assert main(["run", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "mudpit train --algo tampo" in out and "70.83" in out and "60.00" in out  # Table 6's TAMPO S.R.
@@ -67,4 +69,4 @@ def test_run_puts_the_shipped_policy_beside_the_heuristic_and_the_paper(tmp_path
         for controller in ("tampo", "heuristic"):
             res = json.loads((tmp_path / "evaluation" / f"{set_name}-{controller}.json").read_text())
             assert res["set"] == set_name and len(res["episodes"]) == 2
-    assert (tmp_path / "extrap-mu0.68-b3.3-d0.50" / "trajectory.npz").exists()
+    assert (tmp_path / pit / "trajectory.npz").exists()
