@@ -20,10 +20,14 @@
   ``ADDRESS``. The tasks write into ``DIR`` themselves, so on a cluster ``DIR`` must be on a
   filesystem every node mounts at the same path (workers on one machine share it anyway).
 
-Measured on this 2-core CPU (shared with other work, load 2-4): ``mudpit reproduce --quick --out
-results/quick --no-report`` trains the eight quick runs in QUICK_WALL (compiles included); the full
-plan is 32 seed-trainings of 2.56 M steps each, about 5-20 min per seed on an idle machine
-(README's training table), i.e. many hours: run it resumably, in parts, or on a cluster with ``--ray``.
+Quick budget, from ``mudpit bench --train``'s idle figures (README): 300 episodes per seed are about
+10 s of TAMPO, 36 s of PPO, 24 s of SAC and 22 s of DDPG training per seed, so the eight quick
+trainings are about 4 min of training plus one bank build and eight compiles (not timed apart),
+an estimated 6-12 min before the report. Not yet measured end to end on an idle machine: the one attempt
+here ran niced on a CPU shared at load 13-15, where its first training (TAMPO, 2 seeds x 81,920
+steps) alone took 1,365 s (``mudpit reproduce --quick --out results/quick --no-report``). The full
+plan is 32 seed-trainings of 2.56 M steps each, 5-20 min per seed on an idle machine, i.e. many
+hours: run it resumably, in parts, or on a cluster with ``--ray``.
 """
 
 from __future__ import annotations
