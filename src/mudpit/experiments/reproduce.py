@@ -24,8 +24,8 @@ Quick budget, from ``mudpit bench --train``'s idle figures (README): 300 episode
 10 s of TAMPO, 36 s of PPO, 24 s of SAC and 22 s of DDPG training per seed, so the eight quick
 trainings are about 4 min of training plus one bank build and eight compiles (not timed apart),
 an estimated 6-12 min before the report. Not yet measured end to end on an idle machine: the one attempt
-here ran niced on a CPU shared at load 13-15, where its first training (TAMPO, 2 seeds x 81,920
-steps) alone took 1,365 s (``mudpit reproduce --quick --out results/quick --no-report``). The full
+here ran niced on a CPU shared at load 4-15 (``mudpit reproduce --quick --out results/quick
+--no-report``): TAMPO (2 seeds x 81,920 steps) 1,365 s, SAC 1,224 s, PPO 558 s as the load fell. The full
 plan is 32 seed-trainings of 2.56 M steps each, 5-20 min per seed on an idle machine, i.e. many
 hours: run it resumably, in parts, or on a cluster with ``--ray``.
 """
