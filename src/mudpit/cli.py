@@ -87,16 +87,45 @@ def _cmd_scenarios_constraints(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    """The main job (until training lands): the three sets and their constraints, then the recovery
-    heuristic driving the three typical pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
+    """The main job: the TAMPO policy shipped with mudpit on the interpolation and extrapolation sets
+    beside the recovery heuristic and the paper's Table 6, then the heuristic through the three typical
+    pits of Section 4.5.1 (trajectory, Figs. 21-23 style plots)."""
+    import json
+    import time
+
+    from mudpit.agents.heuristic import RecoveryHeuristic
+    from mudpit.experiments import evaluate as ev
+    from mudpit.experiments import exported
+    from mudpit.experiments.io import atomic_write_text
     from mudpit.experiments.rollout import rollout
     from mudpit.experiments.terrain_figures import adhesion_maps, pit_surface
-    from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, get_scenario
+    from mudpit.tables import PAPER_TABLE6
+    from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, get_scenario, scenario_set
 
-    per_bm, per_set = constraints_report()
-    _print_rows("Scenario sets", per_set)
-    _print_rows("No-interference boundary d_max(b_m), m", per_bm)
+    t0 = time.perf_counter()
     out = Path(args.out)
+    trained = exported.read_description()["trained"]
+    print(f"the shipped TAMPO policy: {trained['command']} (commit {trained['commit'][:12]})", flush=True)
+    config = exported.policy_env_config()  # the heuristic is scored in the policy's own MDP
+    fmt = lambda v, spec=".2f": "-" if v is None else format(v, spec)  # noqa: E731
+    rows = []
+    for set_name in ("interp", "extrap"):
+        env_params = ev.env_params_for(scenario_set(set_name), config)
+        heuristic = ev.evaluate(env_params, RecoveryHeuristic(), (), [0], batched_params=False, reps=0)
+        results = {
+            "TAMPO (shipped, seed 0)": exported.evaluate_policy(env_params, reps=0),
+            "recovery heuristic": heuristic,
+        }
+        for label, res in results.items():
+            name = "tampo" if label.startswith("TAMPO") else "heuristic"
+            atomic_write_text(out / "evaluation" / f"{set_name}-{name}.json", json.dumps(res, indent=1))
+            s = res["per_seed"][0]
+            rows.append({"set": set_name, "controller": label, "S.R. %": fmt(s["sr_pct"]),
+                         "A.E.T. s": fmt(s["aet_s"]), "A.C.R.": fmt(s["acr"], ".1f")})  # fmt: skip
+        paper = PAPER_TABLE6[("TAMPO", set_name)]
+        rows.append({"set": set_name, "controller": "TAMPO, paper (Table 6)", "S.R. %": fmt(paper.sr_pct),
+                     "A.E.T. s": fmt(paper.aet_s), "A.C.R.": fmt(paper.acr, ".1f")})  # fmt: skip
+    _print_rows("The shipped TAMPO policy on the test sets (A.C.R.: each MDP's own reward scale)", rows)
     rows = []
     for sid in TYPICAL_SCENARIOS.values():
         s = get_scenario(sid)
@@ -114,7 +143,7 @@ def _cmd_run(args) -> int:
             }
         )
     _print_rows("Recovery heuristic on the paper's three typical pits", rows)
-    print(f"figures and trajectories under {out}/")
+    print(f"evaluations, figures and trajectories under {out}/ ({time.perf_counter() - t0:.0f} s)")
     return 0
 
 
@@ -321,12 +350,18 @@ def _cmd_evaluate(args) -> int:
 
     if args.run is not None and args.policy is not None:
         raise ValueError("give --run (a trained policy) or --policy (a reference controller), not both")
-    if args.run is None and args.policy is None:
-        raise ev.shipped_policy_error()
-    config = ev.run_env_config(args.run) if args.run else EnvConfig()
+    shipped = args.run is None and args.policy is None
+    if shipped:
+        from mudpit.experiments import exported
+
+        config = exported.policy_env_config()
+    else:
+        config = ev.run_env_config(args.run) if args.run else EnvConfig()
     scenarios = ev.scenarios_of(args.set, args.scenarios, config)
     try:
-        if args.run:
+        if shipped:
+            res = exported.evaluate_policy(ev.env_params_for(scenarios, config), reps=args.reps)
+        elif args.run:
             res = ev.evaluate_run(args.run, scenarios, reps=args.reps)
         elif args.policy == "ceiling":
             planner = ev.CEILING_PLANNER if args.planner else None
@@ -376,6 +411,32 @@ def _cmd_report(args) -> int:
     limit = args.scenario_limit
     path = write_report(Path(args.runs), Path(args.out), reps=args.reps, sets=args.sets, scenario_limit=limit)
     print(f"wrote {path} and {path.with_suffix('.html')}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from mudpit.experiments import reproduce as rp
+
+    plan = rp.read_plan(args.plan) if args.plan else rp.quick_plan() if args.quick else rp.full_plan()
+    if args.plan and args.quick:
+        raise ValueError("give --quick or --plan FILE, not both")
+    rp.reproduce(
+        plan,
+        args.out,
+        report=not args.no_report,
+        ray=args.ray is not None,
+        ray_address=args.ray or None,
+        ray_num_cpus=args.ray_cpus,
+    )
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from mudpit.experiments.exported import export_policy
+
+    out = export_policy(args.run, args.seed, args.out, command=args.train_command, commit=args.commit)
+    size = sum(f.stat().st_size for f in out.iterdir())
+    print(f"wrote {out} ({size / 1e6:.2f} MB): seed {args.seed} of {args.run}")
     return 0
 
 
@@ -474,7 +535,11 @@ def build_parser() -> argparse.ArgumentParser:
     from mudpit.experiments.evaluate import BOOTSTRAP_REPS, REFERENCE_POLICIES
 
     ev = sub.add_parser("evaluate", help="S.R., A.E.T., A.C.R. and more of every seed on a scenario set")
-    ev.add_argument("--run", help="run directory of `mudpit train` (its mean-action policy, every seed)")
+    ev.add_argument(
+        "--run",
+        help="run directory of `mudpit train` (its mean-action policy, every seed; default: the TAMPO "
+        "policy shipped with mudpit)",
+    )
     ev.add_argument("--policy", choices=REFERENCE_POLICIES, help="a reference controller instead of --run")
     where = ev.add_mutually_exclusive_group(required=True)
     where.add_argument("--set", choices=SET_NAMES, help="a scenario set of the paper")
@@ -493,6 +558,24 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--sets", nargs="+", default=["interp", "extrap"], choices=["interp", "extrap"])
     rep.add_argument("--scenario-limit", type=int, help="only the first N pits of each set (a quick look)")
     rep.set_defaults(func=_cmd_report)
+
+    rp = sub.add_parser("reproduce", help="every training of Section 4, then the report (resumable)")
+    rp.add_argument("--out", required=True, help="output directory: runs/<name>/, plan.json, report/")
+    rp.add_argument("--quick", action="store_true", help="the same trainings on a small budget (minutes)")
+    rp.add_argument("--plan", help="a custom plan (JSON, the form OUT/plan.json records) instead")
+    rp.add_argument("--no-report", action="store_true", help="train only; write no report")
+    ray_help = "each training as a Ray task: a local Ray, or the cluster at ADDRESS"
+    rp.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help=ray_help)
+    rp.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs Ray reserves per training (default 1)")
+    rp.set_defaults(func=_cmd_reproduce)
+
+    ex = sub.add_parser("export", help="one seed's inference parameters of a run, for evaluation elsewhere")
+    ex.add_argument("--run", required=True, help="run directory of `mudpit train`")
+    ex.add_argument("--seed", type=int, default=0, help="the seed to export (default 0)")
+    ex.add_argument("--out", required=True, help="directory to write (actor.msgpack, policy.json)")
+    ex.add_argument("--train-command", help="the command that trained the run (default: its mudpit train)")
+    ex.add_argument("--commit", help="git commit it was trained at (default: this source tree's)")
+    ex.set_defaults(func=_cmd_export)
     return parser
 
 
@@ -508,8 +591,19 @@ def expose_cpu_cores() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
 
 
+def keep_compiled_programs() -> None:
+    """Let JAX keep compiled programs on disk between runs (its persistent compilation cache), so a
+    second ``mudpit`` command skips most compiles: ``$MUDPIT_JAX_CACHE``, else ``~/.cache/mudpit/jax``.
+    Set through JAX's own environment variable, which a user's setting wins over and which child
+    processes (Ray workers) inherit."""
+    if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+        default = Path.home() / ".cache" / "mudpit" / "jax"
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ.get("MUDPIT_JAX_CACHE") or str(default)
+
+
 def main(argv: list[str] | None = None) -> int:
     expose_cpu_cores()
+    keep_compiled_programs()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
