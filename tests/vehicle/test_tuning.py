@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from mudpit.experiments.simulate import uniform_terrain
-from mudpit.vehicle.contact import soil_moduli_scale
+from mudpit.terrain.pit import InclinedPlane, PitShape
+from mudpit.vehicle.contact import depth_fraction, soil_moduli_scale
 from mudpit.vehicle.geometry import static_axle_loads, vehicle_geometry
 from mudpit.vehicle.model import Command, init_state, step
 from mudpit.vehicle.params import DriveParams, SoilParams, VehicleParams
@@ -106,3 +107,25 @@ def test_wetness_link_is_exactly_off_at_exponent_zero():
         [(0.37 / 0.52) ** 2, (0.68 / 0.52) ** 2],
         rtol=1e-6,
     )
+
+
+def test_bottom_link_softens_the_moduli_geometrically_in_depth():
+    """Hand calculation on a 1 m pit (b_m 3 m): the ground at rho^2 = 0, 0.5, 1.44 lies 1, 0.5, 0 of the
+    pit depth below the rim, and with a bottom ratio of 0.25 the moduli there are 0.25^f = 0.25, 0.5, 1
+    times the rim's; on a plane (no bottom) and at the default ratio 1 the link is off."""
+    pit = PitShape(depth_m=jnp.float32(1.0), a_m=jnp.float32(4.0), b_m=jnp.float32(3.0))
+    y = jnp.array([0.0, 3.0 * np.sqrt(0.5), 3.6])
+    ground_z = pit.height_and_gradient(jnp.stack([jnp.zeros(3), y], -1))[0]
+    frac = depth_fraction(pit, ground_z)
+    np.testing.assert_allclose(np.asarray(frac), [1.0, 0.5, 0.0], atol=1e-6)
+    soft = vehicle_tuning(P.replace(soil=SoilParams(moduli_scale=1.2, bottom_moduli_ratio=0.25)))
+    mu = jnp.full(3, 0.52)
+    np.testing.assert_allclose(np.asarray(soil_moduli_scale(P, soft, mu, frac)), [0.3, 0.6, 1.2], rtol=1e-6)
+    np.testing.assert_array_equal(
+        np.asarray(depth_fraction(InclinedPlane(0.0, 0.2), jnp.array([-1.0]))), [0.0]
+    )
+    np.testing.assert_array_equal(
+        np.asarray(soil_moduli_scale(P, vehicle_tuning(P), mu, frac)), np.float32(1.0)
+    )
+    with pytest.raises(ValueError, match="bottom_moduli_ratio"):
+        SoilParams(bottom_moduli_ratio=0.2)

@@ -130,6 +130,14 @@ KNOBS: tuple[Knob, ...] = (
         "-",
         "wetter clay is softer: moduli x (mu / 0.52)^exponent; 0 is no link, 2 gives 0.51x-1.71x",
     ),
+    Knob(
+        "soil.bottom_moduli_ratio",
+        0.25,
+        1.0,
+        "bottom / rim",
+        "water collects at the pit bottom: moduli x ratio^(depth / pit depth); Wong's Table 2.3 soils "
+        "lose 2.7x or more of k_phi for a few points more moisture; 1 is no link",
+    ),
 )
 
 

@@ -8,7 +8,9 @@ Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
    slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
 4. normal force: Bekker pressure-sinkage of a rigid wheel on the soil below the (dug) rut, plus damping,
-   never pulling; or, with the mud model off, an equivalent linear stiffness;
+   never pulling; or, with the mud model off, an equivalent linear stiffness. The moduli under a slice
+   follow the soil's wetness (:func:`soil_moduli_scale`): softer toward the pit bottom, where water
+   collects, and optionally with the scenario's adhesion;
 5. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle).
    mu_eff is the paper's adhesion coefficient read from the scenario's adhesion map, not a shear
    strength computed from the clay's cohesion and friction angle (Janosi-Hanamoto/Mohr-Coulomb): the
@@ -64,12 +66,23 @@ def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width
     return coeff * moduli_scale * static_power(z, s.n + 0.5)
 
 
-def soil_moduli_scale(params: VehicleParams, tuning: VehicleTuning, mu):
-    """Factor on the Bekker moduli under each slice: ``moduli_scale`` times the wetness link
-    (mu / mu_reference)^mu_softening_exponent, which is exactly 1 at the exponent 0 (the link off, the
-    default). Traced arithmetic, so one compiled step serves every knob value."""
+def depth_fraction(surface: PitShape | InclinedPlane, ground_z):
+    """How deep a ground point lies in its pit, as a fraction of the pit depth: 0 on the rim and
+    outside, 1 at the bottom (the wetness profile of the pit: water collects at the bottom). 0 on a
+    plane (the validation grounds), which has no bottom."""
+    if isinstance(surface, PitShape):
+        return jnp.clip(-ground_z / surface.depth_m, 0.0, 1.0)
+    return jnp.zeros_like(ground_z)
+
+
+def soil_moduli_scale(params: VehicleParams, tuning: VehicleTuning, mu, depth_frac=0.0):
+    """Factor on the Bekker moduli under each slice: ``moduli_scale`` times two wetness links, the
+    adhesion link (mu / mu_reference)^mu_softening_exponent and the pit-bottom link
+    bottom_moduli_ratio^depth_frac (:func:`depth_fraction`); each is exactly 1 at its default (the
+    link off). Traced arithmetic, so one compiled step serves every knob value."""
     ratio = jnp.maximum(mu, 1e-3) / params.soil.mu_reference
-    return tuning.moduli_scale * ratio**tuning.mu_softening_exponent
+    bottom = jnp.exp(depth_frac * jnp.log(tuning.bottom_moduli_ratio))
+    return tuning.moduli_scale * ratio**tuning.mu_softening_exponent * bottom
 
 
 def compaction_resistance(params: VehicleParams, normal_force, total_sinkage, radius):
@@ -277,7 +290,8 @@ def contact_forces(
     static = layout.static_load
     if params.mud:
         soil_sink = depth - dig
-        scale = soil_moduli_scale(params, vehicle_tuning(params) if tuning is None else tuning, mu)
+        tuning = vehicle_tuning(params) if tuning is None else tuning
+        scale = soil_moduli_scale(params, tuning, mu, depth_fraction(surface, p[2] + overlap))
         f_elastic = bekker_normal_force(
             params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius, scale
         )

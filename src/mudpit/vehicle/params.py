@@ -57,6 +57,14 @@ class SoilParams:
     # mu_reference, the middle adhesion level of Tables 7-8.
     mu_softening_exponent: float = 0.0
     mu_reference: float = 0.52
+    # Wetter toward the pit bottom: water collects there (the adhesion field of the scenarios falls
+    # with depth for the same reason), and the Bekker moduli of a clay or loam fall several-fold for a
+    # few points more moisture (Wong, *Theory of Ground Vehicles*, Table 2.3: the same soils at two
+    # moisture contents, e.g. the sandy loam of Hanamoto at 26 / 32 %, k_phi 141 / 52 kN/m^(n+2)).
+    # The moduli under a slice are scaled by bottom_moduli_ratio^f, f = depth of its ground point below
+    # the rim / pit depth (0 on the rim, 1 at the bottom): geometric in depth, because moisture moves
+    # the moduli by factors. 1 turns it off (default). Range [0.25, 1]: down to a 4x softer bottom.
+    bottom_moduli_ratio: float = 1.0
 
     def __post_init__(self):
         if not self.n > 0.0 or not self.k_c >= 0.0 or not self.k_phi > 0.0:
@@ -68,6 +76,10 @@ class SoilParams:
         if not 0.0 <= self.mu_softening_exponent <= 2.0:
             raise ValueError(
                 f"soil.mu_softening_exponent must lie in [0, 2], got {self.mu_softening_exponent}"
+            )
+        if not 0.25 <= self.bottom_moduli_ratio <= 1.0:
+            raise ValueError(
+                f"soil.bottom_moduli_ratio must lie in [0.25, 1], got {self.bottom_moduli_ratio}"
             )
         if not self.mu_reference > 0.0:
             raise ValueError(f"soil.mu_reference must be positive, got {self.mu_reference}")

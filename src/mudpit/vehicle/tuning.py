@@ -2,8 +2,8 @@
 
 :class:`~mudpit.vehicle.params.VehicleParams` is hashable and a static argument of every jitted
 program: changing any of its fields compiles the settle and the rollout again, minutes on a small CPU.
-Four of its fields are the global knobs the calibration moves (the drive's torque limits and their
-split, the soil moduli and the wetness link). :class:`VehicleTuning` carries those four as scalar arrays
+Five of its fields are the global knobs the calibration moves (the drive's torque limits and their
+split, the soil moduli and the two wetness links). :class:`VehicleTuning` carries those five as scalar arrays
 beside the static parameters, as Brax passes its ``sys``: the step reads them as data, and a new knob
 value is a new argument, not a new program.
 
@@ -32,6 +32,7 @@ class VehicleTuning:
     drum_torque_share: jax.Array  # share of that effort on the drum drive (-)
     moduli_scale: jax.Array  # factor on both Bekker moduli (-)
     mu_softening_exponent: jax.Array  # moduli x (mu_eff / mu_reference)^this (-)
+    bottom_moduli_ratio: jax.Array  # moduli at the pit bottom / on the rim (-)
 
 
 def vehicle_tuning(params: VehicleParams) -> VehicleTuning:
@@ -47,6 +48,7 @@ def vehicle_tuning(params: VehicleParams) -> VehicleTuning:
         drum_torque_share=jnp.float32(share),
         moduli_scale=jnp.float32(soil.moduli_scale),
         mu_softening_exponent=jnp.float32(soil.mu_softening_exponent),
+        bottom_moduli_ratio=jnp.float32(soil.bottom_moduli_ratio),
     )
 
 
