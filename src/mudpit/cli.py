@@ -287,13 +287,29 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _knob_value(item: str) -> tuple[str, float]:
+    """``path=value`` of ``calibrate --start``; the knob name and range are checked by the fit."""
+    path, sep, value = item.partition("=")
+    try:
+        return path.strip(), float(value) if sep else float("nan")
+    except ValueError:
+        raise SystemExit(f"calibrate --start: {item!r} is not KNOB=NUMBER") from None
+
+
 def _cmd_calibrate(args) -> int:
     import json
 
     from mudpit.experiments.calibrate import calibrate
 
+    start = dict(_knob_value(item) for item in args.start.split(",")) if args.start else None
     fit = calibrate(
-        args.out, args.budget, seed=args.seed, planner_cells=args.planner_cells, workers=args.workers
+        args.out,
+        args.budget,
+        seed=args.seed,
+        planner_cells=args.planner_cells,
+        workers=args.workers,
+        poses=args.poses.split(","),
+        start=start,
     )
     if args.json:
         print(json.dumps(fit, indent=1))
@@ -458,6 +474,17 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         help="processes for the confirmation at the fitted point (default 1)",
+    )
+    from mudpit.env.config import START_POSES
+
+    ca.add_argument(
+        "--poses",
+        default=",".join(START_POSES),
+        help=f"comma list of start poses to fit (default all: {','.join(START_POSES)})",
+    )
+    ca.add_argument(
+        "--start",
+        help="knob values to start the search from, e.g. soil.bottom_moduli_ratio=0.5 (default: literature)",
     )
     ca.add_argument("--json", action="store_true", help="print fit.json instead of a table")
     ca.set_defaults(func=_cmd_calibrate)

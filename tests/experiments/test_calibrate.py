@@ -133,6 +133,15 @@ def test_a_rerun_resumes_from_the_written_trials(tiny_fit):
     assert records[0]["x"] == pytest.approx(list(cal.to_unit(cal.knob_values(VehicleParams()))))
 
 
+def test_a_refit_starts_where_it_is_told_and_refuses_a_start_outside_the_ranges(tiny_fit, tmp_path):
+    _, _, kwargs = tiny_fit
+    start = {"soil.bottom_moduli_ratio": 0.5, "drive.tractive_fraction": 0.4}
+    records = cal.fit(tmp_path, 2, start=start, **kwargs)
+    assert records[0]["values"] == pytest.approx({**cal.knob_values(VehicleParams()), **start})
+    with pytest.raises(ValueError, match="bottom_moduli_ratio"):
+        cal.fit(tmp_path, 2, start={"soil.bottom_moduli_ratio": 1.5}, **kwargs)
+
+
 def test_bad_budget_and_pose_are_refused(tmp_path):
     with pytest.raises(ValueError, match="budget"):
         cal.fit(tmp_path, 0, base=VehicleParams())

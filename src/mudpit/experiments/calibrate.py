@@ -408,11 +408,12 @@ def fit(
     progress: bool = True,
     poses: Sequence[str] = START_POSES,
     batch: int = 1,
+    start: Mapping[str, float] | None = None,
 ) -> list[dict]:
-    """CMA-ES over the knobs' unit cube from ``base``'s values, once per start pose in ``poses``, with
-    ``budget`` trials in all (split evenly; each written as it finishes; a rerun resumes). ``batch``
-    trials run per compiled call (see the module docstring). Returns the trial records in the order
-    they were asked for."""
+    """CMA-ES over the knobs' unit cube from ``base``'s values (or ``start``'s, for the knobs it names),
+    once per start pose in ``poses``, with ``budget`` trials in all (split evenly; each written as it
+    finishes; a rerun resumes). ``batch`` trials run per compiled call (see the module docstring).
+    Returns the trial records in the order they were asked for."""
     import cma
     from rich.progress import Progress
 
@@ -423,7 +424,7 @@ def fit(
         raise ValueError(f"unknown start pose(s) {unknown}; valid: {', '.join(START_POSES)}")
     out = Path(out)
     scenarios = fit_scenarios() if scenarios is None else list(scenarios)
-    x0 = to_unit(knob_values(base))
+    x0 = to_unit(knob_values(apply_knobs(start or {}, base)))
     records: list[dict] = []
     with Progress(disable=not progress, transient=False) as bar:
         task = bar.add_task("calibrating", total=budget)
@@ -730,6 +731,7 @@ def calibrate(
     poses: Sequence[str] = START_POSES,
     popsize: int = 6,
     workers: int = 1,
+    start: Mapping[str, float] | None = None,
 ) -> dict:
     """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
 
@@ -737,6 +739,8 @@ def calibrate(
     where the manoeuvres and the heuristic stay furthest below the paper's climb (it can only raise the
     ceiling). ``confirm_sets=False`` (tests) keeps the confirmation to the fit scenarios. ``workers``:
     processes for the confirmation's three different programs (the fit itself is one process).
+    ``start``: knob values the search starts from instead of ``base``'s (a refit from an earlier
+    optimum); the report's reference values stay ``base``'s.
     """
     records = fit(
         out,
@@ -749,6 +753,7 @@ def calibrate(
         progress=progress,
         poses=poses,
         popsize=popsize,
+        start=start,
     )
     best = min(records, key=lambda r: r["loss"])
     vehicle = apply_knobs(best["values"], base)
