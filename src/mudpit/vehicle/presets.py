@@ -2,14 +2,14 @@
 
 * ``"literature"`` (the default): :class:`~mudpit.vehicle.params.VehicleParams` as defined, every value
   from the literature or an engineering reason given beside it (Wong's wet clay, a 45 % rated
-  gradeability, drive torque in proportion to the static axle loads).
-* ``"tables78-fit"``: the four calibration knobs at the best point of ``mudpit calibrate --budget 48``
-  (CMA-ES against Tables 7-8 and the b_m 4.8 m boundaries; docs/calibration.md), rounded to 4
-  decimals. It was fitted with the machine's centre of mass over the pit centre, so use it with
-  ``EnvConfig(start_pose="cg-over-centre")``. It lowers the fit loss from 27.2 (the literature point,
-  drum over the centre) and 26.0 (the literature point, centre of mass over it) to 20.1 but leaves the b_m 3.3 m boundaries at mu 0.52 / 0.68 four and three depth
-  steps too deep and the straight full-throttle climb at 92.7 % / 74.4 % S.R. (interp / extrap): the
-  knobs cannot make this world the paper's, so it is not the default.
+  gradeability, drive torque in proportion to the static axle loads, no wetness links).
+* ``"tables78-fit"``: the five calibration knobs at the best point of the refit (CMA-ES against Tables
+  7-8 and the b_m 4.8 m boundaries, 48 trials from the first fit's optimum; docs/calibration.md),
+  rounded to 4 decimals. It was fitted with the machine's centre of mass over the pit centre, so use it
+  with ``EnvConfig(start_pose="cg-over-centre")``. A weaker drive (31.6 % of the weight, two thirds of
+  it on the drum) and a pit bottom with 0.80 of the rim's soil moduli put all eight deepest-escape
+  boundaries within one depth step of the paper's (fit loss 7.35; the first fit, without the softer
+  bottom, reached 20.1); the climb-height RMS is 0.161 m against a 0.06 m target (docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -23,8 +23,10 @@ _LITERATURE = VehicleParams()
 PRESETS: dict[str, VehicleParams] = {
     "literature": _LITERATURE,
     "tables78-fit": _LITERATURE.replace(
-        drive=dataclasses.replace(_LITERATURE.drive, tractive_fraction=0.4147, drum_torque_share=0.5027),
-        soil=dataclasses.replace(_LITERATURE.soil, moduli_scale=0.8693, mu_softening_exponent=0.0190),
+        drive=dataclasses.replace(_LITERATURE.drive, tractive_fraction=0.3157, drum_torque_share=0.6552),
+        soil=dataclasses.replace(
+            _LITERATURE.soil, moduli_scale=1.0482, mu_softening_exponent=0.0029, bottom_moduli_ratio=0.8026
+        ),
     ),
 }
 DEFAULT_PRESET = "literature"
