@@ -1,8 +1,6 @@
 """The knobs and the start pose at the environment's level: a retuned world compiles nothing, its starts
 are settled under its own knobs, and the start pose puts the machine where it says."""
 
-import dataclasses
-
 import jax
 import numpy as np
 import pytest
@@ -11,13 +9,14 @@ from mudpit.env.config import EnvConfig
 from mudpit.env.functional import make_params, reset_to
 from mudpit.env.params import _settled_starts, retune
 from mudpit.vehicle.geometry import vehicle_geometry
+from mudpit.vehicle.params import SoilParams
 from mudpit.vehicle.tuning import vehicle_tuning
 
 
 @pytest.fixture(scope="module")
 def firm(params):
     """The shared bank's world with twice the soil moduli, retuned in place."""
-    firm_vehicle = params.vehicle.replace(soil=dataclasses.replace(params.vehicle.soil, moduli_scale=2.0))
+    firm_vehicle = params.vehicle.replace(soil=SoilParams(moduli_scale=2.0))
     retune(params, params.tuning)  # the suite drops compiled programs between modules: warm it again
     settles = _settled_starts._cache_size()
     return retune(params, vehicle_tuning(firm_vehicle)), _settled_starts._cache_size() - settles
@@ -26,8 +25,7 @@ def firm(params):
 def test_retune_settles_again_without_compiling(params, firm):
     retuned, new_programs = firm
     assert new_programs == 0
-    assert float(retuned.tuning.moduli_scale) == 2.0
-    assert float(params.tuning.moduli_scale) == pytest.approx(params.vehicle.soil.moduli_scale)
+    assert float(retuned.tuning.moduli_scale) == 2.0 and float(params.tuning.moduli_scale) == 1.0
 
 
 def test_retune_to_the_same_knobs_reproduces_the_starts_exactly(params):
@@ -37,10 +35,10 @@ def test_retune_to_the_same_knobs_reproduces_the_starts_exactly(params):
 
 
 def test_retuned_starts_sink_as_their_soil_says(params, firm):
-    """n = 0.5: the static sinkage goes as 1/moduli, exactly on the two wide, shallow pits (nearly flat
-    under the drum); in the two deep ones the drum also rests on the curved bowl, less simply."""
+    """n = 0.5: twice the moduli halve the static sinkage, exactly on the two wide, shallow pits (nearly
+    flat under the drum); in the two deep ones the drum also rests on the curved bowl, less simply."""
     ratio = np.asarray(firm[0].start_sensors.drum_sinkage) / np.asarray(params.start_sensors.drum_sinkage)
-    np.testing.assert_allclose(ratio[:2], params.vehicle.soil.moduli_scale / 2.0, rtol=0.01)
+    np.testing.assert_allclose(ratio[:2], 0.5, rtol=0.01)
     assert np.all(ratio[2:] < 0.6)
 
 
@@ -63,13 +61,11 @@ def test_retune_refuses_what_is_not_one_tuning(params):
 
 
 def test_start_pose_puts_the_machine_centre_of_mass_over_the_pit_centre(params):
-    def drum_start(pose):
-        posed = make_params(params.bank.scenarios, EnvConfig(start_pose=pose), params.vehicle, 1)
-        return np.asarray(posed.start_sensors.drum_pos)[:, 0]
-
+    cg_params = make_params(params.bank.scenarios, EnvConfig(start_pose="cg-over-centre"), params.vehicle, 1)
     lead = vehicle_geometry(params.vehicle).drum_ahead_of_cg_m
     assert lead == pytest.approx(1.10, abs=0.01)  # Tables 1 and 3: 14.6 t front, 8.05 t rear body
-    drum_default, drum_cg = drum_start("drum-over-centre"), drum_start("cg-over-centre")
+    drum_default = np.asarray(params.start_sensors.drum_pos)[:, 0]
+    drum_cg = np.asarray(cg_params.start_sensors.drum_pos)[:, 0]
     np.testing.assert_allclose(drum_default[:, :2], 0.0, atol=0.05)
     # heading +y: the drum stands ``lead`` up the front wall (pitch shortens it by a few centimetres)
     np.testing.assert_allclose(drum_cg[:, 0], 0.0, atol=0.05)

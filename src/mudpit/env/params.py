@@ -38,7 +38,6 @@ from mudpit.terrain.scenarios import Scenario, ScenarioBank, build_bank, get_sce
 from mudpit.vehicle.geometry import vehicle_geometry
 from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, init_state, step
 from mudpit.vehicle.params import VehicleParams
-from mudpit.vehicle.presets import DEFAULT_VEHICLE
 from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
 
 #: Headings settled per scenario when heading noise is on (K above); one when it is off.
@@ -149,7 +148,7 @@ def _starts(bank, config: EnvConfig, vehicle: VehicleParams, tuning: VehicleTuni
 def make_params(
     scenarios,
     config: EnvConfig = EnvConfig(),
-    vehicle: VehicleParams = DEFAULT_VEHICLE,
+    vehicle: VehicleParams = VehicleParams(),
     heading_samples: int = HEADING_SAMPLES,
 ) -> EnvParams:
     """Rasterise the scenarios into a bank, settle every start, fix the observation bounds.

@@ -24,7 +24,6 @@ from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, build_bank, get_scenario
 from mudpit.vehicle.geometry import static_axle_loads
 from mudpit.vehicle.model import Command, bank_terrain, init_state, step
 from mudpit.vehicle.params import G, VehicleParams
-from mudpit.vehicle.presets import DEFAULT_VEHICLE
 from mudpit.vehicle.tuning import drive_tractive_limits
 
 L_F = DRUM.cg_longitudinal_m  # joint to drum centre
@@ -60,7 +59,7 @@ def tables_moment_balance() -> tuple[float, float]:
     return front, G * total - front
 
 
-def check_static_load_split(params: VehicleParams = DEFAULT_VEHICLE) -> CheckResult:
+def check_static_load_split(params: VehicleParams = VehicleParams()) -> CheckResult:
     terrain = uniform_terrain(0.6)
     _, sensors = rollout(settled(terrain, params, 0.0), constant_commands(20), terrain, params)
     fn = np.asarray(sensors.normal_force[-1])
@@ -88,7 +87,7 @@ def _circle_radius(xy: np.ndarray) -> float:
 
 
 def check_steady_turning(
-    params: VehicleParams = DEFAULT_VEHICLE, angles_deg=(10.0, 20.0, 30.0), speed_mps: float = 1.0
+    params: VehicleParams = VehicleParams(), angles_deg=(10.0, 20.0, 30.0), speed_mps: float = 1.0
 ) -> CheckResult:
     """Fixed articulation on flat wet clay (mu 0.5): the drum path's radius against kinematics."""
     terrain = uniform_terrain(0.5)
@@ -164,7 +163,7 @@ def s_manoeuvre(params: VehicleParams, mu: float, seconds: float = 48.0, period_
     }
 
 
-def check_s_manoeuvre(params: VehicleParams = DEFAULT_VEHICLE) -> CheckResult:
+def check_s_manoeuvre(params: VehicleParams = VehicleParams()) -> CheckResult:
     """Dry soil: rigid ground, mu 0.7; wet soil road after rain: the wet-clay model, mu 0.5 (at mu 0.4
     the machine digs in during the turns on our wet clay: see the outcome map)."""
     dry = s_manoeuvre(params.replace(mud=False), 0.7)
@@ -228,7 +227,7 @@ def simulated_grade_limit_deg(params: VehicleParams, mu: float, step_deg: float 
 
 
 def check_traction_grade(
-    params: VehicleParams = DEFAULT_VEHICLE, mus=(0.35, 0.45, 0.55, 0.70)
+    params: VehicleParams = VehicleParams(), mus=(0.35, 0.45, 0.55, 0.70)
 ) -> CheckResult:
     rigid = params.replace(mud=False)
     rows = []
@@ -248,7 +247,7 @@ def check_traction_grade(
 
 
 # ----- 5. rest and robustness ---------------------------------------------------------------------------
-def check_rest_and_robustness(params: VehicleParams = DEFAULT_VEHICLE, n_envs: int = 1024, steps: int = 100):
+def check_rest_and_robustness(params: VehicleParams = VehicleParams(), n_envs: int = 1024, steps: int = 100):
     """At rest it stays at rest; random commands over random training pits give no NaN/Inf; a NaN command
     is caught and flagged, and the state stays finite."""
     terrain = uniform_terrain(0.5)
@@ -338,7 +337,7 @@ def straight_climbs(params: VehicleParams, scenarios, heading_rad=np.pi / 2, spe
     return out
 
 
-def check_rigid_climbs_and_sinkage(params: VehicleParams = DEFAULT_VEHICLE) -> CheckResult:
+def check_rigid_climbs_and_sinkage(params: VehicleParams = VehicleParams()) -> CheckResult:
     rigid = straight_climbs(params.replace(mud=False), [get_scenario(i) for i in RIGID_ESCAPES + RIGID_FAILS])
     expect = [True] * len(RIGID_ESCAPES) + [False] * len(RIGID_FAILS)
     rigid_ok = all(r["escaped"] == e for r, e in zip(rigid, expect, strict=True))
@@ -391,7 +390,7 @@ def compare_with_paper_boundaries(rows) -> list[dict]:
     return boundary
 
 
-def outcome_map(params: VehicleParams = DEFAULT_VEHICLE, sets=("train", "interp", "extrap")) -> dict:
+def outcome_map(params: VehicleParams = VehicleParams(), sets=("train", "interp", "extrap")) -> dict:
     """Straight full-speed climbs over whole sets, short axis (heading +y) and long axis (heading +x),
     beside the Eq. (3) point-contact prediction (escape iff h_max(phi) >= d with mu_base).
 
@@ -430,7 +429,7 @@ def outcome_map(params: VehicleParams = DEFAULT_VEHICLE, sets=("train", "interp"
 
 
 def substep_convergence(
-    params: VehicleParams = DEFAULT_VEHICLE,
+    params: VehicleParams = VehicleParams(),
     sets=("train", "interp", "extrap"),
     fine_dt_s: float | None = None,
 ) -> dict:

@@ -1,10 +1,9 @@
 """Named vehicle parameter sets: the literature values, and the set fitted to the paper's climbs.
 
-* ``"literature"``: :class:`~mudpit.vehicle.params.VehicleParams` as defined, every value
+* ``"literature"`` (the default): :class:`~mudpit.vehicle.params.VehicleParams` as defined, every value
   from the literature or an engineering reason given beside it (Wong's wet clay, a 45 % rated
   gradeability, drive torque in proportion to the static axle loads, no wetness links).
-* ``"tables78-fit"`` (the default world, :data:`DEFAULT_VEHICLE`; ``EnvConfig``'s default start pose is
-  its pose): the five calibration knobs at the best point of the refit (CMA-ES against Tables
+* ``"tables78-fit"``: the five calibration knobs at the best point of the refit (CMA-ES against Tables
   7-8 and the b_m 4.8 m boundaries, 48 trials from the first fit's optimum; docs/calibration.md),
   rounded to 4 decimals. It was fitted with the machine's centre of mass over the pit centre, so use it
   with ``EnvConfig(start_pose="cg-over-centre")``. A weaker drive (31.6 % of the weight, two thirds of
@@ -30,7 +29,7 @@ PRESETS: dict[str, VehicleParams] = {
         ),
     ),
 }
-DEFAULT_PRESET = "tables78-fit"
+DEFAULT_PRESET = "literature"
 #: The start pose each preset was fitted with (``EnvConfig.start_pose``).
 PRESET_START_POSE = {"literature": "drum-over-centre", "tables78-fit": "cg-over-centre"}
 
@@ -40,7 +39,3 @@ def preset(name: str = DEFAULT_PRESET) -> VehicleParams:
     if name not in PRESETS:
         raise ValueError(f"unknown vehicle preset {name!r}; valid: {', '.join(PRESETS)}")
     return PRESETS[name]
-
-
-#: The machine every environment, rollout and benchmark builds unless told otherwise.
-DEFAULT_VEHICLE: VehicleParams = PRESETS[DEFAULT_PRESET]
