@@ -135,3 +135,13 @@ def test_bad_inputs_are_refused(env):
     for bad in ("a-b", "3,3", ""):
         with pytest.raises(ValueError, match="--seeds"):
             parse_seeds(bad)
+
+
+def test_a_world_description_that_predates_a_knob_counts_it_at_its_neutral_value():
+    from mudpit.experiments.train import same_world
+
+    here = {"tractive_fraction": 0.45, "bottom_moduli_ratio": 1.0}
+    assert same_world({"tractive_fraction": 0.45}, here)
+    assert same_world(here, here)
+    assert not same_world({"tractive_fraction": 0.45}, {**here, "bottom_moduli_ratio": 0.8})
+    assert not same_world({"tractive_fraction": 0.40}, here)

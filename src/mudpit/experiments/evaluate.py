@@ -52,7 +52,7 @@ from mudpit.experiments.seed_statistics import (
     mean_std,
     seed_summary,
 )
-from mudpit.experiments.train import make_algorithm, world_description
+from mudpit.experiments.train import make_algorithm, same_world, world_description
 from mudpit.terrain.adhesion import check_mu_base
 from mudpit.terrain.pit import check_pit_parameters
 from mudpit.terrain.scenarios import custom_scenario, scenario_set
@@ -143,7 +143,7 @@ def load_run(run_dir, env_params) -> TrainedRun:
             )
         seeds, config = list(description["seeds"]), description["config"]
         world, here = description.get("world"), world_description(env_params)
-        if world is not None and world != here:
+        if world is not None and not same_world(world, here):
             raise checkpoint.CheckpointError(
                 f"{run_dir} was trained in a world with other vehicle knobs ({world}) than the one it "
                 f"would be evaluated in ({here}); evaluate it with the vehicle it was trained with"

@@ -39,7 +39,7 @@ from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments.io import atomic_write_bytes, atomic_write_text
-from mudpit.experiments.train import make_algorithm, world_description
+from mudpit.experiments.train import make_algorithm, same_world, world_description
 
 EXPORT_FORMAT = 1
 ACTOR_FILE = "actor.msgpack"
@@ -146,7 +146,7 @@ def load_policy(path, env_params) -> ev.TrainedRun:
     payload = read_description(path)
     description = payload["run"]
     here = world_description(env_params)
-    if description["world"] != here:
+    if not same_world(description["world"], here):
         raise ExportError(
             f"the policy in {path} was trained in a world with other vehicle knobs ({description['world']}) "
             f"than this one ({here}); evaluate it with the vehicle it was trained with, or train and "

@@ -40,6 +40,7 @@ import mudpit
 from mudpit.env.functional import EnvParams, MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments.io import atomic_write_bytes
+from mudpit.vehicle.tuning import NEUTRAL_KNOB_VALUES
 
 #: name -> (module, algorithm class, config class) under mudpit.agents.
 ALGORITHMS = {
@@ -140,6 +141,12 @@ def world_description(env_params: EnvParams) -> dict[str, float]:
     """The calibration knobs the run's simulator used (``EnvParams.tuning``), so that a checkpoint is
     not resumed, nor evaluated, in a world with other physics (the start pose is in the env config)."""
     return {k: round(float(v), 6) for k, v in vars(env_params.tuning).items()}
+
+
+def same_world(stored: dict[str, float], here: dict[str, float]) -> bool:
+    """Whether a stored world description names the world ``here``: a knob the description predates
+    counts at its neutral value (:data:`~mudpit.vehicle.tuning.NEUTRAL_KNOB_VALUES`)."""
+    return {**NEUTRAL_KNOB_VALUES, **stored} == here
 
 
 def run_description(algo, run: RunPlan, env_params: EnvParams) -> dict:

@@ -22,6 +22,11 @@ import jax.numpy as jnp
 from mudpit.vehicle.geometry import VehicleGeometry, static_axle_loads
 from mudpit.vehicle.params import VehicleParams
 
+#: Knobs added after runs were first recorded, each at the value that reproduces the physics from
+#: before it existed (1.0: the pit bottom as soft as the rim). A stored world description without one
+#: of them was simulated at this value.
+NEUTRAL_KNOB_VALUES: dict[str, float] = {"bottom_moduli_ratio": 1.0}
+
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
