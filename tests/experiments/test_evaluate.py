@@ -8,25 +8,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tinyrun import RUN_T_MAX, train_tiny_run
 
 from mudpit.cli import main
 from mudpit.env.config import EnvConfig
-from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments import seed_statistics as st
-from mudpit.experiments.train import make_algorithm, train
 from mudpit.terrain.scenarios import tier_thresholds
 
 #: The reference controllers' MDP (3.2 s episodes): the shallow narrow pit is escaped in it, the deep one
 #: is not.
 T_MAX = 32
 PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n0.37,3.3,0.70,deep\n"
-#: The tiny run is tests/experiments/test_train.py's (same MDP, config, seed count and chunks), so the
-#: two modules share its compiled training programs: T_max 16, 4 iterations of 8 envs x 16 steps.
-RUN_T_MAX, RUN_EPISODES, RUN_CHUNK = 16, 32, 2
-TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
-SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
 REPS = 200
 
 
@@ -53,11 +47,9 @@ def pit_params(pits):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     """Two seeds of TAMPO, listed out of order, with checkpoint and log on disk."""
-    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
-    algo = make_algorithm("tampo", env, **SMALL)
     out = tmp_path_factory.mktemp("run")
-    train(algo, env.default_params, (3, 1), RUN_EPISODES, out, RUN_CHUNK, show_progress=False)
-    return out, algo, env.default_params
+    algo, params = train_tiny_run(out)
+    return out, algo, params
 
 
 # ---- metric definitions on synthetic records -------------------------------------------------------------

@@ -6,17 +6,12 @@ import json
 import shutil
 
 import pytest
+from tinyrun import RUN_T_MAX, train_tiny_run
 
 from mudpit.cli import main
-from mudpit.env.config import EnvConfig
-from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments import exported as ex
-from mudpit.experiments.train import make_algorithm, train
 
-RUN_T_MAX, RUN_EPISODES, RUN_CHUNK = 16, 32, 2
-TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
-SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
 PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n"
 COMMAND = "mudpit train --algo tampo --seeds 3,1 (tiny test config)"
 
@@ -30,10 +25,8 @@ def pits(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
-    algo = make_algorithm("tampo", env, **SMALL)
     out = tmp_path_factory.mktemp("run")
-    train(algo, env.default_params, (3, 1), RUN_EPISODES, out, RUN_CHUNK, show_progress=False)
+    train_tiny_run(out)
     return out
 
 

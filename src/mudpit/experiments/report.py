@@ -944,6 +944,24 @@ def typical_section(doc: Document, chosen, config, say):
         doc.table(header, rows)
 
 
+def _time_series(
+    doc: Document, runs: dict, key: str, reference, ylabel: str, name: str, caption: str, **style
+):
+    """One trajectory quantity against time for every run over one pit, with a horizontal reference
+    line ``(value, linestyle, label)``."""
+    fig = _figure()
+    ax = fig.add_subplot()
+    for label, (arrays, _) in runs.items():
+        ax.plot(arrays["time_s"], arrays[key], label=label, **style)
+    value, linestyle, reference_label = reference
+    ax.axhline(value, color="k", ls=linestyle, lw=1, label=reference_label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    doc.figure(fig, name, caption)
+
+
 def _typical_figures(doc: Document, pit: str, number: int, scenario, runs: dict):
     import jax.numpy as jnp
 
@@ -971,31 +989,16 @@ def _typical_figures(doc: Document, pit: str, number: int, scenario, runs: dict)
     ax.legend(fontsize=7, loc="upper left")
     doc.figure(fig, f"fig{number}_{pit}_path3d", f"Drum paths over the {pit} pit (Fig. {number}).")
 
-    fig = _figure()
-    ax = fig.add_subplot()
-    for label, (arrays, _) in runs.items():
-        ax.plot(arrays["time_s"], arrays["climb_height"], label=label)
-    ax.axhline(scenario.depth, color="k", ls="--", lw=1, label=f"rim, d = {scenario.depth:.2f} m")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("climb height d - h_sink (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    doc.figure(
-        fig, f"fig{number + 1}_{pit}_climb", f"Climb height against time, {pit} pit (Fig. {number + 1})."
-    )
-
-    fig = _figure()
-    ax = fig.add_subplot()
-    for label, (arrays, _) in runs.items():
-        ax.plot(arrays["time_s"], arrays["mu_point"], label=label, lw=1)
-    ax.axhline(scenario.mu_base, color="k", ls=":", lw=1, label=f"mu_base = {scenario.mu_base:.2f}")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("adhesion under the drum")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    doc.figure(
-        fig, f"fig{number + 2}_{pit}_adhesion", f"Adhesion met along the path, {pit} pit (Fig. {number + 2})."
-    )
+    _time_series(
+        doc, runs, "climb_height", (scenario.depth, "--", f"rim, d = {scenario.depth:.2f} m"),
+        "climb height d - h_sink (m)", f"fig{number + 1}_{pit}_climb",
+        f"Climb height against time, {pit} pit (Fig. {number + 1}).",
+    )  # fmt: skip
+    _time_series(
+        doc, runs, "mu_point", (scenario.mu_base, ":", f"mu_base = {scenario.mu_base:.2f}"),
+        "adhesion under the drum", f"fig{number + 2}_{pit}_adhesion",
+        f"Adhesion met along the path, {pit} pit (Fig. {number + 2}).", lw=1,
+    )  # fmt: skip
 
     fig = _figure()
     ax = fig.add_subplot()
