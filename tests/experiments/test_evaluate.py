@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tinyrun import RUN_T_MAX, train_tiny_run
+from tinyrun import PITS_CSV, RUN_T_MAX, tiny_algorithm
 
 from mudpit.cli import main
 from mudpit.env.config import EnvConfig
@@ -17,10 +17,9 @@ from mudpit.experiments import evaluate as ev
 from mudpit.experiments import seed_statistics as st
 from mudpit.terrain.scenarios import tier_thresholds
 
-#: The reference controllers' MDP (3.2 s episodes): the shallow narrow pit is escaped in it, the deep one
-#: is not.
+#: The reference controllers' MDP (3.2 s episodes): tinyrun's shallow narrow pit is escaped in it, the
+#: deep one is not.
 T_MAX = 32
-PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n0.37,3.3,0.70,deep\n"
 REPS = 200
 
 
@@ -45,11 +44,9 @@ def pit_params(pits):
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    """Two seeds of TAMPO, listed out of order, with checkpoint and log on disk."""
-    out = tmp_path_factory.mktemp("run")
-    algo, params = train_tiny_run(out)
-    return out, algo, params
+def tiny_run(tiny_run_dir):
+    """Two seeds of TAMPO, listed out of order, with checkpoint and log on disk; its algorithm and MDP."""
+    return (tiny_run_dir, *tiny_algorithm())
 
 
 # ---- metric definitions on synthetic records -------------------------------------------------------------

@@ -1,19 +1,18 @@
-"""Exported policies: an export acts exactly as its run's seed, damaged or foreign exports are refused, and
-the shipped TAMPO policy loads in the default world and escapes an easy pit. The tiny run is
-test_evaluate.py's (same MDP, config and seeds), so the modules share compiled programs."""
+"""Exported policies: an export acts as its run's seed, damaged or foreign exports are refused, and
+the shipped TAMPO policy loads in the default world and escapes an easy pit. The tiny run and its pits are
+test_evaluate.py's, so the modules share the run and the compiled evaluation."""
 
 import json
 import shutil
 
 import numpy as np
 import pytest
-from tinyrun import RUN_T_MAX, train_tiny_run
+from tinyrun import PITS_CSV, RUN_T_MAX
 
 from mudpit.cli import main
 from mudpit.experiments import evaluate as ev
 from mudpit.experiments import exported as ex
 
-PITS_CSV = "mu_base,b_m,depth,id\n0.70,1.0,0.08,shallow\n0.55,2.0,0.32,mid\n"
 COMMAND = "mudpit train --algo tampo --seeds 3,1 (tiny test config)"
 
 
@@ -25,27 +24,35 @@ def pits(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    train_tiny_run(out)
-    return out
+def export(tiny_run_dir, tmp_path_factory):
+    return ex.export_policy(
+        tiny_run_dir, 1, tmp_path_factory.mktemp("export"), command=COMMAND, commit="abc123"
+    )
 
 
-@pytest.fixture(scope="module")
-def export(tiny_run, tmp_path_factory):
-    return ex.export_policy(tiny_run, 1, tmp_path_factory.mktemp("export"), command=COMMAND, commit="abc123")
+def _same_episode(a: dict, b: dict) -> bool:
+    """Equal outcomes, and equal measures up to float32 rounding: the run evaluates two seeds in one
+    vmapped program and the export one, and XLA may vectorise the two batch shapes differently."""
+    if a.keys() != b.keys():
+        return False
+    return all(
+        a[k] == pytest.approx(b[k], rel=1e-5, abs=1e-6) if isinstance(a[k], float) else a[k] == b[k]
+        for k in a
+        if k != "seed"
+    )
 
 
-def test_export_acts_exactly_as_its_seed_of_the_run(tiny_run, export, pits):
-    run = ev.evaluate_run(tiny_run, pits, reps=0)
+def test_export_acts_as_its_seed_of_the_run(tiny_run_dir, export, pits):
+    run = ev.evaluate_run(tiny_run_dir, pits, reps=0)
     alone = ex.evaluate_policy(ev.env_params_for(pits, ex.policy_env_config(export)), export, reps=0)
-    mine = [{k: v for k, v in e.items() if k != "seed"} for e in run["episodes"] if e["seed"] == 1]
-    assert [{k: v for k, v in e.items() if k != "seed"} for e in alone["episodes"]] == mine
+    mine = [e for e in run["episodes"] if e["seed"] == 1]
+    assert len(alone["episodes"]) == len(mine) == len(pits)
+    assert all(_same_episode(a, b) for a, b in zip(alone["episodes"], mine, strict=True))
     assert alone["seeds"] == [1] and alone["env_config"]["t_max"] == RUN_T_MAX
     assert alone["run"]["trained"]["command"] == COMMAND and alone["run"]["trained"]["commit"] == "abc123"
 
 
-def test_export_holds_inference_parameters_and_its_seeds_training_log(export, tiny_run):
+def test_export_holds_inference_parameters_and_its_seeds_training_log(export, tiny_run_dir):
     description = ex.read_description(export)
     assert sorted(p.name for p in export.iterdir()) == sorted(
         [ex.ACTOR_FILE, ex.LOG_FILE, ex.DESCRIPTION_FILE]
@@ -54,18 +61,18 @@ def test_export_holds_inference_parameters_and_its_seeds_training_log(export, ti
     assert description["log_bytes"] == (export / ex.LOG_FILE).stat().st_size
     assert description["run"]["world"] and description["trained"]["episodes"] > 0
     log = ex.read_training_log(export)
-    with np.load(tiny_run / "episodes.npz", allow_pickle=False) as run_log:
+    with np.load(tiny_run_dir / "episodes.npz", allow_pickle=False) as run_log:
         mine = run_log["seed"] == 1
         assert set(log) == set(ex.LOG_COLUMNS) and len(log["seed"]) == description["trained"]["episodes"]
         for column in ex.LOG_COLUMNS:
             np.testing.assert_array_equal(log[column], run_log[column][mine])
 
 
-def test_export_of_a_non_default_run_needs_its_command(tiny_run, tmp_path):
+def test_export_of_a_non_default_run_needs_its_command(tiny_run_dir, tmp_path):
     with pytest.raises(ex.ExportError, match="default config; pass the command"):
-        ex.export_policy(tiny_run, 1, tmp_path)
+        ex.export_policy(tiny_run_dir, 1, tmp_path)
     with pytest.raises(ex.ExportError, match=r"has seeds \[3, 1\], not 7"):
-        ex.export_policy(tiny_run, 7, tmp_path, command=COMMAND)
+        ex.export_policy(tiny_run_dir, 7, tmp_path, command=COMMAND)
 
 
 def test_damaged_or_foreign_exports_are_refused(export, pits, tmp_path):

@@ -10,29 +10,20 @@ import numpy as np
 import pytest
 
 from mudpit.cli import main
-from mudpit.env.config import EnvConfig
-from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments import exported as ex
 from mudpit.experiments import report as rp
-from mudpit.experiments.train import make_algorithm, train
 from mudpit.tables import PAPER_TABLE6
 
-#: tests/experiments/test_train.py's tiny run (same MDP, config, seeds and chunks), so the modules share
-#: its compiled training programs: T_max 16, 4 iterations of 8 envs x 16 steps, seeds 0 and 1.
-T_MAX, EPISODES, CHUNK = 16, 32, 2
-TRAIN_SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
-SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
 #: One test set, its first three pits: each set traces its own evaluation programs (tens of seconds).
 REPS, LIMIT, SETS = 50, 3, ("extrap",)
 
 
 @pytest.fixture(scope="module")
-def runs_dir(tmp_path_factory):
-    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=T_MAX))
+def runs_dir(tiny_run_dir, tmp_path_factory):
+    """A runs folder holding tinyrun.py's run (seeds 3 and 1) as ``tampo``."""
     runs = tmp_path_factory.mktemp("runs")
-    algo = make_algorithm("tampo", env, **SMALL)
-    train(algo, env.default_params, (0, 1), EPISODES, runs / "tampo", CHUNK, show_progress=False)
+    shutil.copytree(tiny_run_dir, runs / "tampo")
     (runs / "notes").mkdir()  # a directory without a checkpoint is not a run
     return runs
 
@@ -81,7 +72,7 @@ def test_table6_reads_the_cached_evaluations_beside_the_paper(report):
         rows = table6_rows(path.read_text(), rp.SET_TITLES[set_name])
         tampo = rows["TAMPO/tampo"]
         cached = json.loads((out / "eval" / f"tampo.{set_name}.json").read_text())
-        assert len(cached["scenarios"]) == LIMIT and cached["seeds"] == [0, 1] and tampo[2] == "2"
+        assert len(cached["scenarios"]) == LIMIT and cached["seeds"] == [3, 1] and tampo[2] == "2"
         sr, aet, acr = (cached["aggregate"][k] for k in ("sr_pct", "aet_s", "acr"))
         assert tampo[3] == f"{sr['mean']:.2f} ± {sr['std']:.2f}"
         assert tampo[5] == rp._pm(aet) and tampo[7] == f"{acr['mean']:.1f} ± {acr['std']:.1f}"
@@ -205,15 +196,15 @@ def test_training_curves_and_late_phase_on_a_known_log():
 
 # ---- an exported policy as a run ---------------------------------------------------------------------------
 
-EXPORT_COMMAND = "mudpit train --algo tampo --seeds 0,1 (tiny test config)"
+EXPORT_COMMAND = "mudpit train --algo tampo --seeds 3,1 (tiny test config)"
 
 
 @pytest.fixture(scope="module")
 def exports(runs_dir, report, tmp_path_factory):
-    """A folder holding seed 0 of the tiny run exported, and an out dir seeded with the first report's
+    """A folder holding seed 3 of the tiny run exported, and an out dir seeded with the first report's
     reference evaluations (same MDP and pits), so that only the export is evaluated."""
     folder = tmp_path_factory.mktemp("exports")
-    ex.export_policy(runs_dir / "tampo", 0, folder / "tampo-seed0", command=EXPORT_COMMAND, commit="abc123")
+    ex.export_policy(runs_dir / "tampo", 3, folder / "tampo-seed3", command=EXPORT_COMMAND, commit="abc123")
     seeded = tmp_path_factory.mktemp("seeded")
     for name in ("heuristic", "ceiling"):
         for set_name in SETS:
@@ -232,18 +223,18 @@ def test_an_export_is_reported_as_a_one_seed_run_with_its_training_curve(exports
     folder, seeded = exports
     path = _report_of(folder, seeded, tmp_path / "out")
     markdown = path.read_text()
-    row = table6_rows(markdown, rp.SET_TITLES["extrap"])["TAMPO/tampo-seed0"]
-    res = json.loads(rp.evaluation_path(tmp_path / "out", "tampo-seed0", "extrap").read_text())
-    assert row[2] == "1" and res["seeds"] == [0] and row[3] == rp._pm(res["aggregate"]["sr_pct"])
-    # the export's episodes are the run's seed-0 episodes, evaluated through the same program
+    row = table6_rows(markdown, rp.SET_TITLES["extrap"])["TAMPO/tampo-seed3"]
+    res = json.loads(rp.evaluation_path(tmp_path / "out", "tampo-seed3", "extrap").read_text())
+    assert row[2] == "1" and res["seeds"] == [3] and row[3] == rp._pm(res["aggregate"]["sr_pct"])
+    # the export's episodes are the run's seed-3 episodes, evaluated through the same program
     run = json.loads(rp.evaluation_path(report[0], "tampo", "extrap").read_text())
-    assert res["episodes"] == [e for e in run["episodes"] if e["seed"] == 0]
+    assert res["episodes"] == [e for e in run["episodes"] if e["seed"] == 3]
     assert (tmp_path / "out" / "figures" / "fig14_training.png").is_file()
     with np.load(runs_dir / "tampo" / "episodes.npz") as log:
-        seed0_episodes = int(np.sum(log["seed"] == 0))
+        seed3_episodes = int(np.sum(log["seed"] == 3))
     training = markdown.split("## Training curves")[1].split("\n## ")[0]
-    assert "| TAMPO | tampo-seed0 | 1 |" in training and f"| {seed0_episodes:,} |" in training
-    assert f"export of seed 0 of `{EXPORT_COMMAND}` (commit abc123)" in markdown
+    assert "| TAMPO | tampo-seed3 | 1 |" in training and f"| {seed3_episodes:,} |" in training
+    assert f"export of seed 3 of `{EXPORT_COMMAND}` (commit abc123)" in markdown
     assert "not in the export" not in markdown and "LEFT OUT" not in markdown
     mtimes = {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "eval").glob("*.json")}
     rp.write_report(folder, tmp_path / "out", reps=REPS, progress=False, sets=SETS, scenario_limit=LIMIT)
@@ -262,7 +253,7 @@ def _old_style(export, target):
 
 def test_an_export_without_a_log_still_evaluates_and_the_report_says_its_curve_is_missing(exports, tmp_path):
     folder, seeded = exports
-    old = _old_style(folder / "tampo-seed0", tmp_path / "runs" / "old")
+    old = _old_style(folder / "tampo-seed3", tmp_path / "runs" / "old")
     assert ex.read_training_log(old) is None
     path = _report_of(tmp_path / "runs", seeded, tmp_path / "out", ceiling=False)
     markdown = path.read_text()
@@ -270,7 +261,7 @@ def test_an_export_without_a_log_still_evaluates_and_the_report_says_its_curve_i
     assert not (tmp_path / "out" / "figures" / "fig14_training.png").exists()
     res = json.loads(rp.evaluation_path(tmp_path / "out", "old", "extrap").read_text())
     rows = table6_rows(markdown, rp.SET_TITLES["extrap"])
-    assert rows["TAMPO/old"][3] == rp._pm(res["aggregate"]["sr_pct"]) and res["seeds"] == [0]
+    assert rows["TAMPO/old"][3] == rp._pm(res["aggregate"]["sr_pct"]) and res["seeds"] == [3]
     # without the ceiling: no ceiling row, and the report says it was left out
     assert "ceiling/(reference)" not in rows and "heuristic/(reference)" in rows
     assert "The ceiling is LEFT OUT of this report" in markdown
@@ -280,7 +271,7 @@ def test_an_export_without_a_log_still_evaluates_and_the_report_says_its_curve_i
 def test_a_tampered_training_log_is_refused_by_name(exports, tmp_path):
     folder, seeded = exports
     tampered = tmp_path / "runs" / "tampered"
-    shutil.copytree(folder / "tampo-seed0", tampered)
+    shutil.copytree(folder / "tampo-seed3", tampered)
     log = bytearray((tampered / ex.LOG_FILE).read_bytes())
     log[len(log) // 2] ^= 0xFF
     (tampered / ex.LOG_FILE).write_bytes(bytes(log))
