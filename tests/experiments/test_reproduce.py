@@ -21,10 +21,10 @@ from mudpit.experiments import reproduce as rp
 
 SMALL = (("num_envs", 8), ("rollout_steps", 16), ("minibatches", 2))
 TINY = {"scenario_ids": ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16"), "t_max": 16, "config": SMALL}
-#: 128 steps per iteration: "first" is 4 iterations, "second" 24, each iteration its own chunk, so the
-#: second is killed between two of its checkpoints.
-FIRST = rp.Training("first", "tampo", "full", (0,), 32, chunk_iterations=1, **TINY)
-SECOND = rp.Training("second", "tampo", "full", (1,), 192, chunk_iterations=1, **TINY)
+#: 128 steps per iteration in chunks of two (tinyrun.py's run, so both share its compiled training): "first"
+#: is 4 iterations, "second" 24 in 12 chunks, so the second is killed between two of its checkpoints.
+FIRST = rp.Training("first", "tampo", "full", (0, 1), 32, chunk_iterations=2, **TINY)
+SECOND = rp.Training("second", "tampo", "full", (2, 3), 192, chunk_iterations=2, **TINY)
 TINY_PLAN = rp.Plan("tiny", (FIRST, SECOND))
 ITERATIONS = {"first": 4, "second": 24}
 
@@ -134,8 +134,9 @@ def test_another_plan_into_the_same_directory_is_refused(killed_and_rerun):
 
 def test_a_run_directory_of_another_training_is_refused(killed_and_rerun, tmp_path):
     shutil.copytree(killed_and_rerun[0] / "runs" / "first", tmp_path / "runs" / "first")
-    other_seeds = rp.Plan("tiny", (dataclasses.replace(FIRST, seeds=(0, 1)),))
-    with pytest.raises(rp.ReproduceError, match=r"runs/first holds another training .*seeds \[0\].*\[0, 1\]"):
+    other_seeds = rp.Plan("tiny", (dataclasses.replace(FIRST, seeds=(0, 2)),))
+    refusal = r"runs/first holds another training .*seeds \[0, 1\].*\[0, 2\]"
+    with pytest.raises(rp.ReproduceError, match=refusal):
         rp.reproduce(other_seeds, tmp_path, report=False)
     assert not (tmp_path / rp.PLAN_FILE).exists()  # nothing recorded for a refused plan
 
