@@ -187,7 +187,7 @@ def _cmd_train(args) -> int:
         f"{args.algo}/{args.variant}: {sum(result.episodes_per_seed):,} episodes "
         f"({', '.join(map(str, result.episodes_per_seed))} per seed), "
         f"{result.env_steps_per_seed:,} env steps per seed, {result.wall_s:.0f} s "
-        f"({result.train_seconds:.0f} s over every sitting); "
+        f"({result.total_wall_s:.0f} s over every sitting); "
         f"success over the last 500 episodes "
         f"{100 * result.final_success_rate:.1f} %; log {result.log_path}"
     )

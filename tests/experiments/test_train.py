@@ -95,8 +95,8 @@ def test_resume_ends_with_the_same_episodes_and_a_finite_state(full_run, resumed
             assert np.all(np.isfinite(leaf))
     assert len(list(out.glob("state-*.msgpack"))) == 1  # older states are removed
     # the checkpoint's training time is both sittings', the second adding its own to the first's
-    assert 0.0 < first.train_seconds < second.train_seconds
-    assert identity_meta["train_seconds"] == round(second.train_seconds, 1)
+    assert 0.0 < first.total_wall_s < second.total_wall_s
+    assert identity_meta["total_wall_s"] == round(second.total_wall_s, 1)
 
 
 def test_truncated_checkpoint_is_refused(full_run, tmp_path, algo, env_params):

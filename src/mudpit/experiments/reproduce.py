@@ -257,7 +257,7 @@ def run_training(t: Training, run_dir, show_progress: bool = True) -> dict:
         "episodes_per_seed": result.episodes_per_seed,
         "env_steps_per_seed": result.env_steps_per_seed,
         "wall_s": round(result.wall_s, 1),
-        "train_seconds": round(result.train_seconds, 1),
+        "total_wall_s": round(result.total_wall_s, 1),
         "success_rate": result.final_success_rate,
     }
 
@@ -345,7 +345,7 @@ def _done_line(s: dict) -> str:
     episodes = ", ".join(f"{n:,}" for n in s["episodes_per_seed"])
     return (
         f"{s['name']}: done, {episodes} episodes per seed, {s['env_steps_per_seed']:,} env steps per seed, "
-        f"{s['wall_s']:.0f} s ({s['train_seconds']:.0f} s over every sitting), "
+        f"{s['wall_s']:.0f} s ({s['total_wall_s']:.0f} s over every sitting), "
         f"success over the last 500 episodes {100 * s['success_rate']:.1f} %"
     )
 

@@ -298,7 +298,7 @@ class TrainResult:
     episodes_per_seed: list[int]
     env_steps_per_seed: int
     wall_s: float  # this call's
-    train_seconds: float  # every call's, up to the last checkpoint (the checkpoint's ``train_seconds``)
+    total_wall_s: float  # every call's, up to the last checkpoint (the checkpoint's ``total_wall_s``)
     final_success_rate: float  # over the last ``window`` episodes of every seed
     log_path: Path
     resumed_from_iteration: int
@@ -331,10 +331,10 @@ def train(
         done_iterations = int(meta["iterations"])
         log = load_log(out / "episodes.npz", int(meta["log_rows"]))
         # A checkpoint written before the field existed counts its earlier sittings as 0 s.
-        earlier_s = float(meta.get("train_seconds", 0.0))
+        earlier_s = float(meta.get("total_wall_s", 0.0))
     resumed_from = done_iterations
     t_start = time.perf_counter()
-    train_seconds = earlier_s
+    total_wall_s = earlier_s
     bar = _Progress(run, done_iterations * algo.steps_per_iteration, show_progress)
     chunks_run = 0
     with bar:
@@ -347,7 +347,7 @@ def train(
             jax.block_until_ready(ts)
             rows = log.add(logs, run.seeds, done_iterations, algo.steps_per_iteration)
             done_iterations += length
-            train_seconds = earlier_s + time.perf_counter() - t_start
+            total_wall_s = earlier_s + time.perf_counter() - t_start
             log.save(out / "episodes.npz")
             checkpoint.save(
                 out,
@@ -361,7 +361,7 @@ def train(
                     "run": run_description(algo, run, env_params),
                     "devices": programs.devices,  # leaves are (devices, seeds per device, ...) when > 1
                     # Wall time of every sitting up to this checkpoint (work lost to a kill not counted).
-                    "train_seconds": round(train_seconds, 1),
+                    "total_wall_s": round(total_wall_s, 1),
                 },
             )
             chunks_run += 1
@@ -373,7 +373,7 @@ def train(
         episodes_per_seed=log.episodes_per_seed(run.seeds),
         env_steps_per_seed=done_iterations * algo.steps_per_iteration,
         wall_s=time.perf_counter() - t_start,
-        train_seconds=train_seconds,
+        total_wall_s=total_wall_s,
         final_success_rate=recent,
         log_path=out / "episodes.npz",
         resumed_from_iteration=resumed_from,
