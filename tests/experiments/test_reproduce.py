@@ -15,12 +15,12 @@ import types
 
 import jax
 import pytest
+from tinyrun import RUN_T_MAX, SMALL, TRAIN_SCENARIOS
 
 from mudpit.experiments import checkpoint
 from mudpit.experiments import reproduce as rp
 
-SMALL = (("num_envs", 8), ("rollout_steps", 16), ("minibatches", 2))
-TINY = {"scenario_ids": ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16"), "t_max": 16, "config": SMALL}
+TINY = {"scenario_ids": TRAIN_SCENARIOS, "t_max": RUN_T_MAX, "config": tuple(SMALL.items())}
 #: 128 steps per iteration in chunks of two (tinyrun.py's run, so both share its compiled training): "first"
 #: is 4 iterations, "second" 24 in 12 chunks, so the second is killed between two of its checkpoints.
 FIRST = rp.Training("first", "tampo", "full", (0, 1), 32, chunk_iterations=2, **TINY)

@@ -6,23 +6,24 @@ import shutil
 import jax
 import numpy as np
 import pytest
+from tinyrun import RUN_CHUNK as CHUNK
+from tinyrun import RUN_EPISODES as EPISODES
+from tinyrun import RUN_T_MAX as T_MAX
+from tinyrun import SMALL, TRAIN_SCENARIOS
 
 from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments import checkpoint
 from mudpit.experiments.train import make_algorithm, parse_seeds, step_budget, train
 
-SCENARIOS = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
-#: Episodes of T_max = 16 steps, so that a tiny budget ends many: 32 episodes x 16 = 512 steps per seed;
-#: 8 envs x 16 steps = 128 steps per iteration -> 4 iterations in 2 chunks, 64 steps per env.
-T_MAX = 16
-SMALL = {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}
-EPISODES, CHUNK = 32, 2
+#: tinyrun.py's MDP and config: episodes of T_max = 16 steps, so that a tiny budget ends many: 32 episodes
+#: x 16 = 512 steps per seed; 8 envs x 16 steps = 128 steps per iteration -> 4 iterations in 2 chunks, 64
+#: steps per env. These runs use seeds 0 and 1.
 
 
 @pytest.fixture(scope="module")
 def env():
-    return MudPitEnv(scenario_ids=SCENARIOS, config=EnvConfig(t_max=T_MAX))
+    return MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=T_MAX))
 
 
 @pytest.fixture(scope="module")
