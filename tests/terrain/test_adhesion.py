@@ -14,7 +14,7 @@ from mudpit.terrain.adhesion import (
     perlin_noise,
     rasterise_perturbation,
 )
-from mudpit.terrain.scenarios import build_bank, get_scenario, scenario_set
+from mudpit.terrain.scenarios import BANK_TABLE_SHAPE, SET_NAMES, build_bank, get_scenario, scenario_set
 
 CONFIG = AdhesionConfig()
 SCENARIO = get_scenario("extrap-mu0.52-b3.3-d0.60")
@@ -33,7 +33,7 @@ def interp_bank():
 
 
 def test_perturbation_stays_within_a_perlin_for_a_whole_set(interp_bank):
-    dmu = cells_from_sat(np.asarray(interp_bank.sat), interp_bank.grid.cell_m)
+    dmu = cells_from_sat(interp_bank.tables(), interp_bank.grid.cell_m)
     dmu += (np.asarray(interp_bank.mu_offset) - np.asarray(interp_bank.mu_base))[:, None, None]
     assert np.abs(dmu).max() <= CONFIG.amplitude + 1e-5
     assert CONFIG.amplitude == pytest.approx(0.03)
@@ -118,6 +118,36 @@ def test_lookups_jit_and_vmap_over_a_bank(interp_bank):
         single = patch_mean(interp_bank.field(k), jnp.zeros(2), jnp.array([0.3, 0.3]))
         assert got[k] == pytest.approx(float(single), abs=1e-6)
     assert np.all(np.abs(got - np.asarray(interp_bank.mu_base)) <= 0.03 + 1e-6)
+
+
+def test_bank_table_shape_is_the_raster_of_the_papers_largest_pits():
+    every = [s for name in SET_NAMES for s in scenario_set(name)]
+    grid = GridSpec.for_pits([s.a_m for s in every], [s.b_m for s in every], CONFIG)
+    assert BANK_TABLE_SHAPE == (grid.shape[0] + 1, grid.shape[1] + 1)
+
+
+def test_a_padded_bank_reads_as_its_own_raster_and_one_size_is_one_program():
+    """A bank's tables are padded to BANK_TABLE_SHAPE and its raster is data: lookups read the table
+    alone, bit for bit, off-raster points included, and one-pit banks of other pits (other rasters)
+    lower to the same program, so that the compilation cache serves them both."""
+    bank = build_bank([SCENARIO])
+    assert bank.sat.shape[1:] == BANK_TABLE_SHAPE and bank.grid.shape[0] + 1 < BANK_TABLE_SHAPE[0]
+    own = make_field(
+        SCENARIO.mu_base, rasterise_perturbation(SCENARIO.pit, SCENARIO.noise_seed, bank.grid), bank.grid
+    )
+    pts = jnp.concatenate(
+        [
+            jax.random.uniform(jax.random.PRNGKey(0), (300, 2), minval=-9.0, maxval=9.0),
+            jnp.array([[1e3, 1e3], [-1e3, 2.0]]),
+        ]
+    )
+    half = jnp.array([0.6, 0.3])
+    np.testing.assert_array_equal(adhesion_at(bank.field(0), pts), adhesion_at(own, pts))
+    np.testing.assert_array_equal(patch_mean(bank.field(0), pts, half), patch_mean(own, pts, half))
+    other = build_bank([get_scenario("train-mu0.35-b1.0-d0.96")])  # the largest raster
+    assert other.grid != bank.grid
+    program = jax.jit(lambda b, xy: patch_mean(b.field(0), xy, half))
+    assert program.lower(bank, pts).as_text() == program.lower(other, pts).as_text()
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.02, -0.3, 1.49, 2.0, float("nan")])

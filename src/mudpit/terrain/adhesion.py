@@ -167,13 +167,19 @@ class AdhesionField:
 
     ``sat`` holds the tables of a whole scenario bank and ``index`` picks one, so that a vmapped
     environment shares one bank array (vmap ``in_axes=None``) and each lookup is a single gather.
+
+    The raster (origin, cell, table shape) is data, not a compile-time constant, and ``sat`` may be
+    padded beyond the table: every lookup clamps to ``table_shape``, never to the array's shape. So
+    banks of one size but other pits lower to the same XLA program and share its compilation (see
+    :data:`mudpit.terrain.scenarios.BANK_TABLE_SHAPE`), with bit-identical results to an unpadded table.
     """
 
     mu_offset: jax.Array  # ()
-    sat: jax.Array  # (n_scenarios, ny + 1, nx + 1), integral of (Delta mu - c) in m^2
+    sat: jax.Array  # (n_scenarios, >= ny + 1, >= nx + 1), integral of (Delta mu - c) in m^2
     index: jax.Array  # () int32, which table of ``sat``
     origin_xy: jax.Array  # (2,)
     cell_m: jax.Array  # ()
+    table_shape: jax.Array  # (2,) int32: (ny + 1, nx + 1), the part of ``sat`` that holds the table
 
 
 def centred_sat(perturbation: np.ndarray, cell_m: float) -> tuple[float, np.ndarray]:
@@ -191,12 +197,13 @@ def make_field(mu_base: float, perturbation: np.ndarray, grid: GridSpec) -> Adhe
         index=jnp.int32(0),
         origin_xy=jnp.asarray(grid.origin_xy, dtype=jnp.float32),
         cell_m=jnp.float32(grid.cell_m),
+        table_shape=jnp.asarray(sat.shape, dtype=jnp.int32),
     )
 
 
 def _cumulative_integral(field: AdhesionField, u: jax.Array, v: jax.Array) -> jax.Array:
     """Integral of Delta mu over [0, u] x [0, v] in cell units: bilinear interpolation of the SAT (exact)."""
-    ny1, nx1 = field.sat.shape[-2:]
+    ny1, nx1 = field.table_shape[0], field.table_shape[1]
     u = jnp.clip(u, 0.0, nx1 - 1.0)
     v = jnp.clip(v, 0.0, ny1 - 1.0)
     j = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, nx1 - 2)
@@ -210,11 +217,11 @@ def _cumulative_integral(field: AdhesionField, u: jax.Array, v: jax.Array) -> ja
 
 def adhesion_at(field: AdhesionField, xy: jax.Array) -> jax.Array:
     """Bilinear adhesion through the cell centres at points ``xy[..., 2]`` (edge cells hold outside)."""
-    ny1, nx1 = field.sat.shape[-2:]
+    ny1, nx1 = field.table_shape[0], field.table_shape[1]
     fu = jnp.clip((xy[..., 0] - field.origin_xy[0]) / field.cell_m - 0.5, 0.0, nx1 - 2.0)
     fv = jnp.clip((xy[..., 1] - field.origin_xy[1]) / field.cell_m - 0.5, 0.0, ny1 - 2.0)
-    j0 = jnp.clip(jnp.floor(fu).astype(jnp.int32), 0, max(nx1 - 3, 0))
-    i0 = jnp.clip(jnp.floor(fv).astype(jnp.int32), 0, max(ny1 - 3, 0))
+    j0 = jnp.clip(jnp.floor(fu).astype(jnp.int32), 0, jnp.maximum(nx1 - 3, 0))
+    i0 = jnp.clip(jnp.floor(fv).astype(jnp.int32), 0, jnp.maximum(ny1 - 3, 0))
     tu, tv = fu - j0, fv - i0
     s, k, h2 = field.sat, field.index, field.cell_m**2
 
@@ -235,8 +242,7 @@ def patch_mean(field: AdhesionField, centre_xy: jax.Array, half_extent_xy: jax.A
     inv_h = 1.0 / field.cell_m
     lo = (centre_xy - half_extent_xy - field.origin_xy) * inv_h
     hi = (centre_xy + half_extent_xy - field.origin_xy) * inv_h
-    ny1, nx1 = field.sat.shape[-2:]
-    upper = jnp.array([nx1 - 1.0, ny1 - 1.0], dtype=lo.dtype)
+    upper = (field.table_shape[::-1] - 1).astype(lo.dtype)  # (nx, ny) in cell units
     lo_c = jnp.clip(lo, 0.0, upper)
     hi_c = jnp.clip(hi, 0.0, upper)
     integral = (

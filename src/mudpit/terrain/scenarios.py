@@ -232,9 +232,17 @@ def format_table(scenarios, fmt: str = "csv") -> str:
     return buf.getvalue()
 
 
+#: The array shape (ny + 1, nx + 1) of every bank's summed-area tables: the raster of the largest pits of
+#: the paper's three sets (train's a_m 5.49 m and b_m 5.0 m plus the 4.5-m margin, at 0.1 m). A bank's
+#: own, smaller raster is padded to it, so that every bank of n scenarios lowers to the same XLA programs
+#: and the persistent compilation cache serves a new set of pits without compiling; a bank of larger pits
+#: keeps its own shape. The padding is never read (see :class:`AdhesionField`).
+BANK_TABLE_SHAPE = (191, 201)
+
+
 @functools.partial(
     jax.tree_util.register_dataclass,
-    data_fields=["mu_base", "mu_offset", "depth", "a_m", "b_m", "sat"],
+    data_fields=["mu_base", "mu_offset", "depth", "a_m", "b_m", "sat", "origin_xy", "cell_m", "table_shape"],
     meta_fields=["scenarios", "grid", "rim_fillet"],
 )
 @dataclass(frozen=True)
@@ -243,7 +251,9 @@ class ScenarioBank:
 
     A pytree (arrays are leaves, the scenario list and grid static), so a bank can be a jit argument
     and is shared under ``vmap``. ``field(i)`` gives scenario ``i``'s :class:`AdhesionField` and ``pit(i)``
-    its :class:`PitShape`, both by indexing, so they trace with ``i`` a traced integer.
+    its :class:`PitShape`, both by indexing, so they trace with ``i`` a traced integer. ``grid`` describes
+    the raster for code outside a trace; the traced lookups read it from the data leaves ``origin_xy``,
+    ``cell_m`` and ``table_shape``, so that it is not a constant of the compiled program.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -254,7 +264,10 @@ class ScenarioBank:
     a_m: jnp.ndarray  # (n,)
     b_m: jnp.ndarray  # (n,)
     rim_fillet: float
-    sat: jnp.ndarray  # (n, ny + 1, nx + 1) summed-area tables of Delta mu
+    sat: jnp.ndarray  # (n, >= ny + 1, >= nx + 1) summed-area tables of Delta mu, padded (BANK_TABLE_SHAPE)
+    origin_xy: jnp.ndarray  # (2,) grid.origin_xy
+    cell_m: jnp.ndarray  # () grid.cell_m
+    table_shape: jnp.ndarray  # (2,) int32 (ny + 1, nx + 1): the tables' extent inside ``sat``
 
     def __len__(self) -> int:
         return len(self.scenarios)
@@ -267,9 +280,15 @@ class ScenarioBank:
             mu_offset=self.mu_offset[index],
             sat=self.sat,
             index=jnp.asarray(index, dtype=jnp.int32),
-            origin_xy=jnp.asarray(self.grid.origin_xy, dtype=jnp.float32),
-            cell_m=jnp.float32(self.grid.cell_m),
+            origin_xy=self.origin_xy,
+            cell_m=self.cell_m,
+            table_shape=self.table_shape,
         )
+
+    def tables(self) -> np.ndarray:
+        """The summed-area tables without their padding, (n, ny + 1, nx + 1) (NumPy, for checks and plots)."""
+        ny, nx = self.grid.shape
+        return np.asarray(self.sat)[:, : ny + 1, : nx + 1]
 
     def index_of(self, scenario_id_: str) -> int:
         """Position of a scenario id in this bank; ``ValueError`` listing a few valid ids otherwise."""
@@ -287,11 +306,14 @@ def build_bank(scenarios, config: AdhesionConfig = AdhesionConfig()) -> Scenario
     if not scenarios:
         raise ValueError("a scenario bank needs at least one scenario")
     grid = GridSpec.for_pits([s.a_m for s in scenarios], [s.b_m for s in scenarios], config)
-    ny, nx = grid.shape
-    sat = np.empty((len(scenarios), ny + 1, nx + 1), dtype=np.float32)
+    table = (grid.shape[0] + 1, grid.shape[1] + 1)
+    padded = tuple(max(t, b) for t, b in zip(table, BANK_TABLE_SHAPE, strict=True))
+    sat = np.zeros((len(scenarios), *padded), dtype=np.float32)
     offset = np.empty(len(scenarios))
     for k, s in enumerate(scenarios):  # once per scenario at bank build, not a simulation hot path
-        c, sat[k] = centred_sat(rasterise_perturbation(s.pit, s.noise_seed, grid, config), grid.cell_m)
+        c, sat[k, : table[0], : table[1]] = centred_sat(
+            rasterise_perturbation(s.pit, s.noise_seed, grid, config), grid.cell_m
+        )
         offset[k] = s.mu_base + c
     as32 = lambda name: jnp.asarray([getattr(s, name) for s in scenarios], dtype=jnp.float32)  # noqa: E731
     return ScenarioBank(
@@ -304,4 +326,7 @@ def build_bank(scenarios, config: AdhesionConfig = AdhesionConfig()) -> Scenario
         b_m=as32("b_m"),
         rim_fillet=DEFAULT_RIM_FILLET,
         sat=jnp.asarray(sat),
+        origin_xy=jnp.asarray(grid.origin_xy, dtype=jnp.float32),
+        cell_m=jnp.float32(grid.cell_m),
+        table_shape=jnp.asarray(table, dtype=jnp.int32),
     )
