@@ -171,7 +171,9 @@ class AdhesionField:
     The raster (origin, cell, table shape) is data, not a compile-time constant, and ``sat`` may be
     padded beyond the table: every lookup clamps to ``table_shape``, never to the array's shape. So
     banks of one size but other pits lower to the same XLA program and share its compilation (see
-    :data:`mudpit.terrain.scenarios.BANK_TABLE_SHAPE`), with bit-identical results to an unpadded table.
+    :data:`mudpit.terrain.scenarios.BANK_TABLE_SHAPE`). A padded table reads as its unpadded self, bit
+    for bit op by op; a compiled program may differ in the last float32 bit, as XLA's fusion of any
+    changed program may.
     """
 
     mu_offset: jax.Array  # ()
