@@ -3,12 +3,19 @@
 import os
 from pathlib import Path
 
+#: The tests run small programs whose cost is compiling them, not running them: JAX's switch for "not much
+#: optimisation work" (LLVM at level 0, no expensive passes; Flax's tests do the same) cuts the compile
+#: time of calibrate's tiny fit from 61 s to 45 s on this CPU. Set before jax is imported, so that the
+#: subprocesses the tests start inherit it and every program of a comparison is compiled alike.
+os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
+
 import jax
 import pytest
 
 _CACHE = Path(os.environ.get("MUDPIT_JAX_CACHE", Path(__file__).resolve().parents[1] / ".jax_cache"))
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+jax.config.update("jax_disable_most_optimizations", True)  # in case a plugin imported jax first
 
 
 #: Memory mappings above which the compiled programs are dropped (the kernel's default limit is 65,530).

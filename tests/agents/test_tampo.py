@@ -198,11 +198,12 @@ EASY = (
     "train-mu0.65-b5.0-d0.08",
     "train-mu0.70-b5.0-d0.16",
 )
-LEARN_ITERATIONS = 40
+#: The policy first escapes all four at iteration 4 (seed 0, checked on this CPU); 12 leaves a margin.
+LEARN_ITERATIONS = 12
 
 
 def test_short_tampo_run_escapes_more_often_than_random():
-    """A few dozen iterations (~40k steps) on four easy pits, fixed seed: TAMPO's deterministic policy
+    """A dozen iterations (~12k steps) on four easy pits, fixed seed: TAMPO's deterministic policy
     escapes clearly more often than the uniform random policy on the same pits."""
     from mudpit.agents.policy import RandomPolicy
     from mudpit.agents.tampo import TAMPO
