@@ -10,7 +10,8 @@ axes plays one constant command whatever it sees.
 
 ``--trace N``: trains TAMPO (default config, ``TAMPOConfig`` overrides as key=value) for N iterations
 from scratch and prints the same figures every 10 iterations, over the observations of its own
-rollouts, with the iteration's temperature and losses: when a collapse begins.
+rollouts, with the training success rate of the last 10 iterations and the iteration's temperature and
+losses: when a collapse begins.
 """
 
 from __future__ import annotations
@@ -60,14 +61,21 @@ def trace(iterations: int, seed: int, overrides: dict) -> None:
     ts = algo.init(jax.random.PRNGKey(seed), env_params)
     step = jax.jit(algo.iteration)
     t0 = time.perf_counter()
+    finished = successes = 0
     for i in range(1, iterations + 1):
         ts, log = step(ts, env_params)
+        done = np.asarray(log.episodes.finished)
+        finished, successes = finished + done.sum(), successes + np.asarray(log.episodes.success)[done].sum()
         if i % 10 == 0:
+            success, finished, successes = successes / max(finished, 1), 0, 0
             scalars = " ".join(
                 f"{k} {float(v):.3g}" for k, v in sorted(log.scalars.items()) if np.ndim(v) == 0
             )
             actor = describe(algo.actor, ts.actor_params, ts.loop.obs)
-            print(f"iteration {i:4d} ({time.perf_counter() - t0:5.0f} s): {actor}  {scalars}", flush=True)
+            elapsed = time.perf_counter() - t0
+            print(
+                f"iteration {i:4d} ({elapsed:5.0f} s): success {success:.2f}  {actor}  {scalars}", flush=True
+            )
 
 
 def main() -> None:
