@@ -1,16 +1,16 @@
-"""Has a Gaussian actor collapsed onto a corner of the action box? (docs/results.md, "What it says")
+"""Has a Gaussian actor collapsed onto a corner of the action box? (docs/results.md, "The TAMPO collapse")
 
     python benchmarks/actor_saturation.py --run runs/tampo [--run runs/ppo ...]
     python benchmarks/actor_saturation.py --trace 120 [--seed 0] [key=value ...]
 
-``--run``: for every seed of a ``mudpit train`` run, over the observations met by the environments of a
-short rollout of that seed's own mean-action policy on the training set, the mean action, the share of
-observations whose |mean| exceeds 0.99 per action axis, and sigma. An actor whose share is 1.00 on both
-axes plays one constant command whatever it sees.
+``--run``: for every seed of a ``mudpit train`` run of a Gaussian actor (TAMPO or PPO), over the
+observations met by the environments of a short rollout of that seed's own mean-action policy on the
+training set, the mean action, the share of observations whose |mean| exceeds 0.99 per action axis,
+and sigma. An actor whose share is 1.00 on both axes plays one constant command whatever it sees.
 
 ``--trace N``: trains TAMPO (default config, ``TAMPOConfig`` overrides as key=value) for N iterations
-from scratch and prints the same figures every 10 iterations, over the observations of its own
-rollouts, with the training success rate of the last 10 iterations and the iteration's temperature and
+from scratch and prints the same figures every 10 iterations, over the current observations of its
+environments, with the training success rate of the last 10 iterations and the iteration's temperature and
 losses: when a collapse begins.
 """
 
@@ -45,6 +45,10 @@ def run_report(run_dir: str) -> None:
     env = MudPitEnv()
     env_params = env.default_params
     run = load_run(run_dir, env_params)
+    if run.meta.get("algorithm") not in ("tampo", "ppo"):
+        raise SystemExit(
+            f"{run_dir}: a {run.meta.get('algorithm')} run; only Gaussian actors (tampo, ppo) have a mean"
+        )
     n = len(env_params.bank)
     scenarios = jnp.arange(0, n, max(1, n // 32))  # 32 pits spread over the training set
     for i, seed in enumerate(run.seeds):
