@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mudpit.agents.ppo import PPO, PPOConfig, clipped_surrogate
+from mudpit.agents.ppo import PPO, PPOConfig
+from mudpit.agents.training import clipped_surrogate
 from mudpit.env.functional import MudPitEnv
 
 

@@ -12,6 +12,7 @@ from mudpit.agents.networks import GaussianActor, ValueCritic, gaussian_entropy,
 from mudpit.agents.tampo import (
     VARIANTS,
     TAMPOConfig,
+    actor_objective,
     context_temperature,
     normalized_value_uncertainty,
     progress_indicator,
@@ -90,8 +91,36 @@ def test_unknown_variant_and_bad_config_are_refused():
         TAMPOConfig(alpha_min=0.0)
     with pytest.raises(ValueError, match="ensemble"):
         TAMPOConfig(num_value_heads=1)
+    with pytest.raises(ValueError, match="clip_eps"):
+        TAMPOConfig(clip_eps=0.0)
     with pytest.raises(ValueError, match="divisible"):
         TAMPOConfig(num_envs=3, rollout_steps=3, minibatches=2)
+
+
+def test_eq42_objective_hand_values_and_its_trust_region():
+    log_prob = jnp.log(jnp.array([1.5, 0.5]))  # ratios 1.5 and 0.5 against old log-probs 0
+    old = jnp.zeros(2)
+    adv, entropy, alpha = jnp.array([1.0, -1.0]), jnp.array([2.0, 3.0]), jnp.array([0.1, 0.2])
+    bonus = (0.1 * 2.0 + 0.2 * 3.0) / 2
+    eq42 = (math.log(1.5) * 1.0 + math.log(0.5) * -1.0) / 2 + bonus
+    assert float(actor_objective(log_prob, adv, entropy, alpha)) == pytest.approx(eq42, rel=1e-6)
+    # clipped: min(1.5, 1.2) * 1 = 1.2 and min(-0.5, -0.8) = -0.8; the entropy term untouched
+    clipped = (1.2 - 0.8) / 2 + bonus
+    got = actor_objective(log_prob, adv, entropy, alpha, old, clip_eps=0.2)
+    assert float(got) == pytest.approx(clipped, rel=1e-6)
+
+
+def test_trust_region_gradient_is_eq42s_at_the_rollout_policy():
+    """At theta_old (r = 1) the clipped objective's gradient equals Eq. (42)'s, so the trust region
+    only bounds how far the later minibatch steps move the policy; beyond 1 + eps it passes none."""
+    adv, entropy, alpha = jnp.array([1.0, -2.0, 0.5]), jnp.ones(3), jnp.full(3, 0.1)
+    old = jnp.log(jnp.array([0.3, 0.2, 0.4]))
+    eq42 = jax.grad(lambda lp: actor_objective(lp, adv, entropy, alpha))(old)
+    clipped = jax.grad(lambda lp: actor_objective(lp, adv, entropy, alpha, old, 0.2))(old)
+    np.testing.assert_allclose(clipped, eq42, rtol=1e-6)
+    moved = old + jnp.log(1.5)  # every ratio 1.5: a positive advantage gains nothing more
+    g = jax.grad(lambda lp: actor_objective(lp, adv, entropy, alpha, old, 0.2))(moved)
+    assert float(g[0]) == 0.0 and float(g[2]) == 0.0 and float(g[1]) < 0.0
 
 
 def test_eq32_progress_indicator():

@@ -38,6 +38,7 @@ from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
     check_config_ranges,
+    clipped_surrogate,
     env_loop_init,
     env_loop_step,
     gae,
@@ -80,14 +81,6 @@ class PPOConfig:
                 f"num_envs * rollout_steps = {self.num_envs * self.rollout_steps} is not divisible by "
                 f"minibatch_size = {self.minibatch_size}"
             )
-
-
-def clipped_surrogate(log_prob, old_log_prob, advantage, clip_eps: float) -> jax.Array:
-    """PPO's L^CLIP (maximised): E[min(r A, clip(r, 1 - eps, 1 + eps) A)]."""
-    ratio = jnp.exp(log_prob - old_log_prob)
-    return jnp.mean(
-        jnp.minimum(ratio * advantage, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantage)
-    )
 
 
 @jax.tree_util.register_dataclass

@@ -15,7 +15,22 @@ An on-policy actor-critic read top to bottom in one file, PureJaxRL style:
 3. **Critic.** TD errors against the Polyak target critic (Eq. 36), GAE over them (Eq. 40); every
    gradient step is followed by the Polyak update tau = 0.005 (Eq. 39).
 4. **Actor.** The entropy-regularised policy gradient, Eqs. (42)-(43): maximise
-   E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))], alpha_t per sample.
+   E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))], alpha_t per sample, with its policy term held inside
+   a trust region by default (below).
+
+**Why the policy term is clipped (``clip_eps``), a departure from Eq. (42) as printed.** Trained with
+Eq. (42) literally, at the paper's budget, every actor we trained (17 of 17: five seeds and the four
+ablations' three) collapsed within ~50 of its 313 iterations onto one corner of the action box: full
+steering lock and full forward (or full reverse) whatever the state, sigma at a bound, so the
+deterministic policy plays one command (docs/results.md, "The TAMPO collapse"). Eq. (42) puts no bound
+on how far the updates of one rollout move the policy; the tanh mean head drifts onto an edge, where it
+passes no gradient back. Fewer gradient steps per rollout, a smaller alpha, normalised advantages, the
+clipped-action log-probability and a squashed Gaussian all still collapse; replacing log pi(a|s) A by
+PPO's clipped ratio min(r A, clip(r, 1 - eps, 1 + eps) A), r = pi / pi_rollout, holds it off. Its
+gradient at the rollout's policy (r = 1) *is* Eq. (42)'s, since grad r = grad log pi there: the first
+step of every rollout is Eq. (42)'s step, and the clip only stops later minibatch steps once the policy
+has moved by more than eps in probability ratio. eps = 0.2 is PPO's (Table A2); ``clip_eps = None``
+restores Eq. (42) as printed, to reproduce the collapse.
 
 **Why sigma_V is epistemic: an ensemble of value heads.** The sample standard deviation of *one*
 network's output over states (or over noisy returns) measures how much values or returns vary, which is
@@ -43,10 +58,10 @@ section):
   advantages the entropy bonus outweighs the policy gradient, sigma sits at sigma_max from the first
   iterations and the training success rate stays flat (~55 % over 1.1 M steps on the training set,
   ``benchmarks/tampo_choices.py ... normalize_advantages=True``).
-* ``epochs = 2`` passes over each rollout in ``minibatches = 8`` steps. Eq. (42) has no importance
-  ratio, so a second pass uses slightly stale data; measured on the training set it still learns
-  faster per environment step than one pass (success 0.65 / 0.62 vs 0.60 / 0.58 at 197k / 393k steps,
-  ``benchmarks/tampo_choices.py``), and a single pass let sigma drift up to ~1 by 460k steps.
+* ``epochs = 2`` passes over each rollout in ``minibatches = 8`` steps. Measured without the trust
+  region, a second pass learned faster per environment step than one (success 0.65 / 0.62 vs
+  0.60 / 0.58 at 197k / 393k steps, ``benchmarks/tampo_choices.py``); with it, the importance ratio
+  corrects the later steps for the data having come from the rollout's policy.
 * eta_t restarts at 0 with every episode (it tracks progress in *this* pit); rho_eta = 0.9 (a ~1-s
   window, the same smoothing as the paper's rho_D for D*_t).
 * sigma_min = 0.05 of the action's half range (the paper gives the floor, not its value), sigma_max = 1.
@@ -76,6 +91,7 @@ from mudpit.agents.training import (
     IterationLog,
     Transition,
     check_config_ranges,
+    clipped_surrogate,
     env_loop_init,
     env_loop_step,
     gae,
@@ -102,6 +118,7 @@ class TAMPOConfig:
     lambda_v: float = 0.3  # weight of value uncertainty sigma_V^nor
     tau: float = 0.005  # Polyak factor, Eq. (39)
     # ---- where the paper is silent (module docstring)
+    clip_eps: float | None = 0.2  # trust region on Eq. (42)'s policy term; None: Eq. (42) as printed
     rho_eta: float = 0.9  # EMA weight of Eq. (32)
     fixed_alpha: float | None = None  # the fixed-alpha ablation: this alpha for every sample
     critic_lambda: float = 0.95  # 0 gives Eq. (37)'s one-step TD target exactly
@@ -125,6 +142,8 @@ class TAMPOConfig:
             nonnegative=("beta_h", "lambda_d", "lambda_eta", "lambda_v"),  # Eq. (35)'s coefficients
             counts=("num_value_heads", "num_envs", "rollout_steps", "epochs", "minibatches"),
         )
+        if self.clip_eps is not None and not 0.0 < self.clip_eps < 1.0:
+            raise ValueError(f"TAMPOConfig.clip_eps must be in (0, 1) or None, got {self.clip_eps!r}")
         if self.fixed_alpha is not None and not self.fixed_alpha > 0.0:
             raise ValueError(f"TAMPOConfig.fixed_alpha must be > 0 or None, got {self.fixed_alpha!r}")
         if not 0.0 < self.bootstrap_p <= 1.0:
@@ -188,9 +207,13 @@ def context_temperature(
     return jnp.maximum(config.alpha_min, config.alpha_0 * jnp.exp(-config.beta_h * episode_index) * context)
 
 
-def actor_objective(log_prob, advantage, entropy, alpha) -> jax.Array:
-    """Eq. (42): J(theta) = E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))] (maximised)."""
-    return jnp.mean(log_prob * advantage + alpha * entropy)
+def actor_objective(log_prob, advantage, entropy, alpha, old_log_prob=None, clip_eps=None) -> jax.Array:
+    """Eq. (42): J(theta) = E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))] (maximised). With ``clip_eps``
+    the policy term is PPO's clipped ratio against ``old_log_prob`` (the rollout policy's), whose
+    gradient at theta_old is Eq. (42)'s (module docstring); the entropy term is unchanged."""
+    if clip_eps is None:
+        return jnp.mean(log_prob * advantage + alpha * entropy)
+    return clipped_surrogate(log_prob, old_log_prob, advantage, clip_eps) + jnp.mean(alpha * entropy)
 
 
 # ---- state ----------------------------------------------------------------------------------------------
@@ -215,6 +238,7 @@ class TAMPOState:
 class _Batch:
     obs: jax.Array
     action: jax.Array
+    log_prob: jax.Array  # under the rollout's actor, for the trust region
     advantage: jax.Array
     value_target: jax.Array
     alpha: jax.Array
@@ -282,6 +306,7 @@ class TAMPO:
             mean, log_std = self.actor.apply(ts.actor_params, loop.obs)
             action = gaussian_sample(k_act, mean, log_std)
             context = {
+                "log_prob": gaussian_log_prob(mean, log_std, action),
                 "d_star": loop.env_state.reward.d_star,  # D*_t of the state the action is taken in
                 "eta": eta,
                 "episode_index": jnp.broadcast_to(loop.episodes, eta.shape),
@@ -313,6 +338,7 @@ class TAMPO:
         batch = _Batch(
             obs=flat(traj.obs),
             action=flat(traj.action),
+            log_prob=flat(context["log_prob"]),
             advantage=flat(advantage),
             value_target=flat(value_target),
             alpha=flat(alpha),
@@ -334,7 +360,7 @@ class TAMPO:
         adv = mb.advantage
         if c.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        actor_loss = -actor_objective(log_prob, adv, entropy, mb.alpha)
+        actor_loss = -actor_objective(log_prob, adv, entropy, mb.alpha, mb.log_prob, c.clip_eps)
         heads = self.critic.apply(critic_params, mb.obs)
         # Eq. (37) per head on its bootstrap resample (the head mask), averaged over the ensemble.
         sq = mb.head_mask * (mb.value_target[:, None] - heads) ** 2

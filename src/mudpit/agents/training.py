@@ -175,6 +175,15 @@ def gae(deltas: jax.Array, done: jax.Array, gamma: float, lam: float) -> jax.Arr
     return adv
 
 
+def clipped_surrogate(log_prob, old_log_prob, advantage, clip_eps: float) -> jax.Array:
+    """PPO's L^CLIP (Schulman et al. 2017, maximised): E[min(r A, clip(r, 1 - eps, 1 + eps) A)] with
+    r = pi(a|s) / pi_old(a|s). Shared by PPO and TAMPO's trust region (``TAMPOConfig.clip_eps``)."""
+    ratio = jnp.exp(log_prob - old_log_prob)
+    return jnp.mean(
+        jnp.minimum(ratio * advantage, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantage)
+    )
+
+
 def check_config_ranges(
     config,
     *,
