@@ -4,7 +4,8 @@
 
 settles the machine at the preset's start pose, drives it straight at the forward speed limit and
 prints every ``--every`` control steps, for the drum (D) and the rear axle (R, both tyres summed):
-normal load, traction, compaction resistance, the horizontal (climb-direction) part of the whole ground
+normal load, traction, the compaction resistance the rut ahead would cost (a bound: a stalled machine's
+reaction is less), the horizontal (climb-direction) part of the whole ground
 force, slip, sinkage, the wall slope under the contact, the drum's torque use and the adhesion under it,
 with the drum's and the rear axle's position and the speed. It stops when the drum leaves the pit.
 """
@@ -58,7 +59,7 @@ def main() -> None:
         centre, axle, vel, omega = model._slices_world(geometry, s, frames, pos_r, twist[3:], twist[:3])
         spin = s.spin[jnp.asarray(geometry.layout.wheel)]
         c = contact_forces(
-            vehicle, geometry, terrain.surface, centre, axle, vel, omega, spin, mu, s.dig, tuning
+            vehicle, geometry, terrain.surface, centre, axle, vel, omega, spin, mu, s.soil, tuning
         )
         load = jnp.maximum(c.normal_force, 1e-6)
         slope = terrain.surface.height_and_gradient(c.point[:2].T)[1][:, 1]
@@ -81,7 +82,7 @@ def main() -> None:
             "rear_y": pos_r[1],
         }
 
-    state = jax.tree.map(lambda x: x[0, 0], params.start_state)
+    state = model.stamp_soil(vehicle, terrain.surface, jax.tree.map(lambda x: x[0, 0], params.start_state))
     print(f"{args.scenario}, preset {args.preset}, start {config.start_pose}")
     print(
         f"drum drive limit {drum_limit_n / 1e3:.1f} kN at the ground; forces in kN, D = drum, R = rear axle"

@@ -5,6 +5,7 @@ import pytest
 
 from mudpit.terrain.pit import InclinedPlane
 from mudpit.terrain.scenarios import get_scenario
+from mudpit.vehicle import soil
 from mudpit.vehicle.contact import (
     bekker_normal_force,
     contact_forces,
@@ -32,8 +33,8 @@ def test_bekker_normal_force_by_hand():
     )
 
 
-def _flat_contact(params, depth, dig, velocity=None, spin=None, mu=0.5):
-    """Every slice of the layout at total sinkage ``depth`` over flat ground, its rut dug ``dig``."""
+def _flat_contact(params, depth, soil_map, velocity=None, spin=None, mu=0.5):
+    """Every slice of the layout at total sinkage ``depth`` over flat ground, on the rut map ``soil_map``."""
     lay = contact_layout(params)
     e = lay.wheel.size
     centre = jnp.stack([jnp.zeros(e), jnp.zeros(e), jnp.asarray(lay.radius - depth, jnp.float32)])
@@ -47,56 +48,21 @@ def _flat_contact(params, depth, dig, velocity=None, spin=None, mu=0.5):
         jnp.zeros((3, e)),
         jnp.zeros(e) if spin is None else spin,
         jnp.full(e, mu),
-        jnp.full(e, dig, jnp.float32),
+        soil_map,
     )
 
 
-def test_compaction_resistance_is_load_consistent_by_hand():
-    """The drum (D = 1.6 m) at its static soil sinkage z0 = 9 cm, on undisturbed soil and at the bottom of
-    a full-slip rut (Lyasko: total sinkage 4 z0): Bekker's R_c/W = 3/((3 - n)(n + 1)) sqrt(z/D) = 0.8
-    sqrt(z/D) gives 0.19 and 0.38 of the load the slice carries (not 0.19 x 4^1.5 = 1.5)."""
-    drum = contact_layout(P).wheel == 0
-    for total, dig, ratio in (
-        (0.09, 0.0, 0.8 * np.sqrt(0.09 / 1.6)),
-        (0.36, 0.27, 0.8 * np.sqrt(0.36 / 1.6)),
-    ):
-        c = _flat_contact(P, total, dig)
-        fn, res = np.asarray(c.normal_force)[drum], np.asarray(c.resistance)[drum]
-        # the load is the Bekker load of the 9 cm of soil below the rut: 145 kN over the drum
-        assert fn.sum() == pytest.approx(
-            2.5 / 3 * 2.13 * (13.19e3 / 2.13 + 692.15e3) * np.sqrt(1.6) * 0.09, rel=1e-4
-        )
-        np.testing.assert_allclose(res / fn, ratio, rtol=1e-4)
-    assert 0.8 * np.sqrt(0.09 / 1.6) == pytest.approx(0.19, abs=0.005)
-    assert 0.8 * np.sqrt(0.36 / 1.6) == pytest.approx(0.38, abs=0.005)
-
-
-def test_no_resistance_without_load():
-    """A wheel standing in its own rut without touching the soil below it (dig = depth) carries no load
-    and feels no motion resistance, even rolling."""
+def test_no_load_and_no_resistance_above_a_deeper_rut():
+    """A slice 20 cm down in a rut pressed to 40 cm stands on the soil's elastic reload line, which the
+    rut's own unloading has left 20 cm below it: it carries no load and feels no motion resistance,
+    even rolling."""
     lay = contact_layout(P)
     e = lay.wheel.size
     vel = jnp.tile(jnp.array([[1.0], [0.0], [0.0]]), (1, e))
-    c = _flat_contact(P, 0.2, 0.2, velocity=vel, spin=jnp.asarray(1.0 / lay.radius, jnp.float32))
+    rut = jnp.full((soil.NY, soil.NX), 0.4, jnp.float32)
+    c = _flat_contact(P, 0.2, rut, velocity=vel, spin=jnp.asarray(1.0 / lay.radius, jnp.float32))
     assert np.all(np.asarray(c.normal_force) == 0.0) and np.all(np.asarray(c.resistance) == 0.0)
     np.testing.assert_array_equal(np.asarray(c.force), 0.0)
-
-
-def test_resistance_speed_smoothing_is_handed_to_the_implicit_update():
-    """resistance_damping is -d(resistance force)/dv_x: a finite difference of the longitudinal force
-    at fixed slip (rolling speed moved with v_x) agrees with it."""
-    lay = contact_layout(P)
-    e = lay.wheel.size
-
-    def long_force(v):
-        vel = jnp.tile(jnp.array([[v], [0.0], [0.0]]), (1, e))
-        c = _flat_contact(P, 0.12, 0.0, velocity=vel, spin=jnp.asarray(v / lay.radius, jnp.float32))
-        return np.asarray(c.force[0], np.float64), np.asarray(c.resistance_damping)
-
-    for v in (0.0, 0.03, 0.2):
-        h = 1e-3
-        slope = (long_force(v + h)[0] - long_force(v - h)[0]) / (2 * h)
-        np.testing.assert_allclose(-slope, long_force(v)[1], rtol=0.02)
 
 
 def test_lyasko_slip_sinkage_factor():
@@ -130,7 +96,7 @@ def test_tangential_force_never_leaves_the_friction_circle(mud):
             omega,
             spin,
             mu,
-            jnp.zeros(e),
+            soil.empty_soil_map(),
         )
         ft = np.linalg.norm(np.asarray(c.tangential_force), axis=0)
         assert np.all(ft <= np.asarray(mu * c.normal_force) * (1 + 1e-5) + 1e-3)
@@ -164,7 +130,7 @@ def test_contact_forces_jit_and_vmap():
                     jnp.zeros((3, e)),
                     jnp.zeros(e),
                     jnp.full(e, 0.5),
-                    jnp.zeros(e),
+                    soil.empty_soil_map(),
                 ).normal_force
             )
         )
@@ -223,13 +189,13 @@ def test_rim_sweep_reports_about_2cm_and_the_flat_ground_force():
             jnp.zeros((3, e)),
             jnp.zeros(e),
             jnp.full(e, 0.52),
-            jnp.zeros(e),
+            soil.empty_soil_map(),
         )
 
     out = jax.vmap(one, in_axes=(1, 1))(centre, axle)
     sinkage = np.asarray(out.sinkage)[:, drum]
     fn = np.asarray(out.normal_force)[:, drum].sum(1)
-    flat = _flat_contact(P, 0.02, 0.0)
+    flat = _flat_contact(P, 0.02, soil.empty_soil_map())
     fn_flat = float(np.asarray(flat.normal_force)[drum].sum())
     assert sinkage.shape == (n, drum.sum())
     assert sinkage.min() >= 0.017 and sinkage.max() <= 0.02 + 1e-5

@@ -93,17 +93,19 @@ def test_bad_inputs_are_refused_with_clear_errors(at_rest):
         VehicleParams(physics_dt_s=0.03)
 
 
-def test_dug_in_stall_at_10ms_does_not_chatter(at_rest):
-    """Full throttle on flat clay of adhesion 0.2: the wheels spin, dig their ruts to the full-slip
-    sinkage, and the 0.38 W resistance of a full-slip rut exceeds the 0.2 W of traction, so the machine
-    stalls dug in. Recorded every 10 ms sub-step (control step = physics step), its speed must settle,
-    not alternate from sub-step to sub-step: the resistance's speed smoothing (a damper of R / v_s near
-    rest) is integrated implicitly with the slip law."""
+def test_dug_in_stall_at_10ms_does_not_chatter_or_creep(at_rest):
+    """Full throttle on flat clay of adhesion 0.2: the wheels spin, dig the soil under them towards the
+    full-slip sinkage, and the 0.38 W resistance of advancing out of that hole into virgin soil
+    exceeds the 0.2 W of traction, so the machine stalls dug in. Recorded every 10 ms sub-step
+    (control step = physics step), it must stay where it stalled (drift under 1 mm/s over the last
+    10 s: the resistance is a reaction, not a damper) and its speed must not alternate from sub-step
+    to sub-step (the reaction's stick band is integrated implicitly with the slip law)."""
     terrain = uniform_terrain(0.2)
     every_substep = P.replace(control_dt_s=P.physics_dt_s)
     _, s = rollout(at_rest, constant_commands(1200, 0.0, 1.667), terrain, every_substep)
     v = np.asarray(s.drum_velocity_body[-200:, 0], np.float64)
     assert float(s.drum_sinkage[-1]) > 0.25  # dug in: most of the way to 4 z0 = 0.36 m
     assert float(s.wheel_slip[-1, 0]) > 0.9
-    assert abs(v.mean()) < 0.05  # at most a creep (the smoothing's, v_s r / sqrt(1 - r^2))
+    drift = np.asarray(s.drum_pos[-1, :2] - s.drum_pos[-1001, :2], np.float64)
+    assert np.linalg.norm(drift) < 0.01  # 10 s at under 1 mm/s
     assert np.abs(np.diff(v)).sum() < 1e-3  # total variation over the last 2 s: no chatter

@@ -33,7 +33,7 @@ from mudpit.env.params import EnvParams
 from mudpit.env.reward import RewardSignals, RewardState, reward_init, reward_step
 from mudpit.terrain.adhesion import adhesion_at
 from mudpit.terrain.pit import elliptic_radius_sq, polar_coordinates
-from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, step
+from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, stamp_soil, step
 from mudpit.vehicle.multibody import quat_to_matrix, rear_orientation
 from mudpit.vehicle.params import VehicleParams
 
@@ -234,7 +234,8 @@ def reset_to(env_params: EnvParams, scenario, heading_index=0) -> tuple[jax.Arra
     """
     scenario = jnp.asarray(scenario, jnp.int32)
     pick = lambda x: x[scenario, heading_index]  # noqa: E731
-    vs = jax.tree.map(pick, env_params.start_state)
+    start = jax.tree.map(pick, env_params.start_state)
+    vs = stamp_soil(env_params.vehicle, env_params.bank.pit(scenario), start)
     sensors = jax.tree.map(pick, env_params.start_sensors)
     m = measure(env_params, scenario, vs, sensors)
     command = jnp.zeros(2, jnp.float32)  # at rest: straight steering, zero speed

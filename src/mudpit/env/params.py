@@ -66,7 +66,7 @@ class EnvParams:
     (static) coefficients. Build with :func:`make_params`; :func:`retune` changes the knobs."""
 
     bank: ScenarioBank
-    start_state: VehicleState  # leaves (n_scenarios, n_headings, ...)
+    start_state: VehicleState  # leaves (n_scenarios, n_headings, ...); soil None (stamped at reset)
     start_sensors: Sensors  # the sensor record of each settled start, same leading axes
     # The calibration knobs every step uses; they override those fields of ``vehicle``.
     tuning: VehicleTuning
@@ -141,9 +141,11 @@ def _settled_starts(
             terrain, vehicle, drum_xy, heading_rad=heading, settle_seconds=SETTLE_SECONDS, tuning=tuning
         )
         # One zero-command step more gives the sensor record of the settled machine, i.e. the
-        # observation at reset; the clock is set back so that an episode starts at t = 0.
+        # observation at reset; the clock is set back so that an episode starts at t = 0. The rut map
+        # is not stored (reset stamps it from the per-slice ruts, model.stamp_soil): 52.8 kB a start
+        # would be 400 MB over the training set's 768 x 8 starts.
         s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle, tuning)
-        return dataclasses.replace(s, time=jnp.zeros_like(s.time)), sensors
+        return dataclasses.replace(s, time=jnp.zeros_like(s.time), soil=None), sensors
 
     per_heading = jax.vmap(one, in_axes=(None, 0))
     return jax.vmap(per_heading, in_axes=(0, None))(jnp.arange(len(bank)), headings)

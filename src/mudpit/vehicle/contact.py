@@ -7,18 +7,26 @@ Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 2. local ground frame from the normal and the axle: longitudinal t = axle x n, lateral l = n x t;
 3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
    slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
-4. normal force: Bekker pressure-sinkage of a rigid wheel on the soil below the (dug) rut, plus damping,
+4. the soil under the slice, from the machine's rut map (:mod:`mudpit.vehicle.soil`): the deepest sinkage
+   z_max the soil has been pressed or dug to, read at the contact point, one cell beyond the patch's
+   leading and trailing edges and beyond its two sides;
+5. normal force: Bekker pressure-sinkage of a rigid wheel, on the virgin curve where the slice sinks
+   deeper than z_max and on the elastic reload line below it (:func:`soil_normal_force`), plus damping,
    never pulling; or, with the mud model off, an equivalent linear stiffness. The moduli under a slice
    follow the soil's wetness (:func:`soil_moduli_scale`): softer toward the pit bottom, where water
    collects, and optionally with the scenario's adhesion;
-5. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle).
+6. tangential force: mu_eff F_n (1 - exp(-s/s0)) along the combined sliding direction (friction circle).
    mu_eff is the paper's adhesion coefficient read from the scenario's adhesion map, not a shear
    strength computed from the clay's cohesion and friction angle (Janosi-Hanamoto/Mohr-Coulomb): the
-   paper defines its terrains by adhesion, and the soil moduli below set sinkage and resistance only;
-6. motion resistance: Bekker compaction resistance, load-consistent (:func:`compaction_resistance`), only
-   while the slice carries load (rigid ground: rolling resistance), opposing the travel direction, and
-   handed to the implicit velocity update with its speed derivative;
-7. slip-sinkage: the rut under a slipping wheel deepens towards Lyasko's z0 (1 + i)/(1 - 0.5 i).
+   paper defines its terrains by adhesion, and the soil moduli set sinkage and resistance only;
+7. motion resistance: Bekker compaction resistance, load-consistent (:func:`compaction_resistance`), paid
+   only for deepening the rut ahead of the patch in its direction of travel
+   (:func:`rut_compaction_resistance`; rigid ground: rolling resistance); bulldozing of the soil beside a
+   sunk slice moving sideways (:func:`bulldozing_resistance`). Both are reactions up to their
+   magnitude, set-valued at rest, handed to the implicit velocity update as dampings
+   (:func:`stick_damping`): a stalled machine stays, it does not creep;
+8. slip-sinkage: under a slipping slice the map deepens towards Lyasko's z0 (1 + i)/(1 - 0.5 i); the hole
+   stays where it was dug.
 
 mu_eff per slice is the area-weighted mean adhesion of the cells under its patch (a square of the slice
 width times the nominal patch length), sampled once per control step by the caller.
@@ -35,6 +43,7 @@ import numpy as np
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle.geometry import ContactLayout, VehicleGeometry
 from mudpit.vehicle.params import G, VehicleParams
+from mudpit.vehicle.soil import CELL_M, soil_depth_at
 from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
 
 
@@ -64,6 +73,41 @@ def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width
     z = jnp.maximum(sinkage, 0.0)
     coeff = (3.0 - s.n) / 3.0 * slice_width * k * np.sqrt(2.0 * radius)
     return coeff * moduli_scale * static_power(z, s.n + 0.5)
+
+
+def bekker_sinkage(params: VehicleParams, load, slice_width, wheel_width, radius, moduli_scale=1.0):
+    """The sinkage at which a rigid-wheel slice on virgin soil carries ``load``: the inverse of
+    :func:`bekker_normal_force`, z = (W / coeff)^(1/(n + 1/2))."""
+    s = params.soil
+    k = s.k_c / wheel_width + s.k_phi
+    coeff = (3.0 - s.n) / 3.0 * slice_width * k * np.sqrt(2.0 * radius) * moduli_scale
+    return static_power(jnp.maximum(load, 0.0) / coeff, 1.0 / (s.n + 0.5))
+
+
+def reload_stiffness(params: VehicleParams, rut_depth, slice_width, radius, moduli_scale=1.0):
+    """Stiffness (N/m) of a slice on the soil's unload/reload line under a rut pressed to z_u: Wong's
+    repetitive-loading modulus k_u = k_0 + A_u z_u (k_0 = 0; ``soil.unload_modulus_au``) over the contact
+    area b sqrt(D z_u) of a rigid wheel at that sinkage (Bekker's contact length), the moduli scaled
+    with the virgin curve's: k_e = A_u b sqrt(D) z_u^(3/2) ``moduli_scale``."""
+    z = jnp.maximum(rut_depth, 0.0)
+    area = slice_width * jnp.sqrt(2.0 * radius * z)
+    return moduli_scale * params.soil.unload_modulus_au * z * area
+
+
+def soil_normal_force(
+    params: VehicleParams, sinkage, rut_depth, slice_width, wheel_width, radius, moduli_scale=1.0
+):
+    """Load carried by a slice at total sinkage z over soil pressed to z_max before (Chrono SCM's
+    elastic-plastic node law, summed over a slice). Where z >= z_max the soil yields: Bekker's virgin
+    curve W(z) (:func:`bekker_normal_force`). Below it the soil unloads and reloads elastically along
+    W(z_max) - k_e (z_max - z) (:func:`reload_stiffness`), which is continuous at z_max, carries a wheel
+    re-travelling its rut at about the rut's depth, and never pulls (clipped at 0)."""
+    z = jnp.maximum(sinkage, 0.0)
+    z_max = jnp.maximum(rut_depth, 0.0)
+    virgin = bekker_normal_force(params, z, slice_width, wheel_width, radius, moduli_scale)
+    yielded = bekker_normal_force(params, z_max, slice_width, wheel_width, radius, moduli_scale)
+    reload = yielded - reload_stiffness(params, z_max, slice_width, radius, moduli_scale) * (z_max - z)
+    return jnp.where(z >= z_max, virgin, jnp.maximum(reload, 0.0))
 
 
 def depth_fraction(surface: PitShape | InclinedPlane, ground_z):
@@ -102,6 +146,61 @@ def compaction_resistance(params: VehicleParams, normal_force, total_sinkage, ra
     return normal_force * ratio * jnp.sqrt(jnp.maximum(total_sinkage, 0.0) / (2.0 * radius))
 
 
+def rut_compaction_resistance(params: VehicleParams, resistance, sinkage, rut_depth):
+    """Compaction resistance of a slice advancing into soil already pressed to z_prev: the work per unit
+    travel of deepening the rut from z_prev to the slice's sinkage z (Bekker; Wong, *Theory of Ground
+    Vehicles*, Sec. 2.4).
+
+    Bekker's R_c = b int_0^z p dz' = b k z^(n+1)/(n+1) is the work per metre of pressing virgin soil
+    from the surface down to z (the vertical work of the pressure on the patch's front arc). Soil pressed
+    to z_prev before follows its elastic reload line up to z_prev, whose work it gives back, and yields
+    along the virgin curve only beyond it: b int_{z_prev}^z p dz' = b k (z^(n+1) - z_prev^(n+1))/(n+1)
+    = R_c(z) [1 - (z_prev/z)^(n+1)]. ``resistance`` is the load-consistent R_c(z)
+    (:func:`compaction_resistance`), which the bracket scales: R_c on a first pass, 0 on re-travel in a
+    rut at least as deep, the difference behind a wheel that sank less (a rear wheel in the drum's
+    track)."""
+    z = jnp.maximum(sinkage, 0.0)
+    ratio = jnp.clip(rut_depth / jnp.maximum(z, 1e-9), 0.0, 1.0)
+    return resistance * (1.0 - static_power(ratio, params.soil.n + 1.0))
+
+
+def bulldozing_resistance(params: VehicleParams, face_depth, face_width):
+    """Force (N) to push soil aside with a face ``face_width`` wide sunk ``face_depth`` into it: Wong's
+    bulldozing resistance (*Theory of Ground Vehicles*, Sec. 2.4, Bekker's simplified), per unit width
+    R_b = 0.67 c z K_pc + 0.5 z^2 gamma K_pgamma with the passive-earth coefficients
+    K_pc = (N_c - tan phi) cos^2 phi and K_pgamma = (2 N_gamma / tan phi + 1) cos^2 phi (Terzaghi's
+    bearing-capacity factors N_c, N_gamma). Continuous from 0 at zero depth."""
+    s = params.soil
+    phi = np.radians(s.friction_angle_deg)
+    cos2 = np.cos(phi) ** 2
+    k_pc = (s.bearing_nc - np.tan(phi)) * cos2
+    k_pg = (2.0 * s.bearing_ngamma / np.tan(phi) + 1.0) * cos2
+    z = jnp.maximum(face_depth, 0.0)
+    return face_width * (0.67 * s.cohesion_pa * z * k_pc + 0.5 * z * z * s.unit_weight_npm3 * k_pg)
+
+
+def submerged_chord(sinkage, radius):
+    """Length (m) of the chord a disc of ``radius`` cuts at height ``sinkage`` above its lowest point:
+    2 sqrt(h (2 R - h)). Its segment below is the face a slice's side pushes against when the slice
+    moves sideways into soil whose surface stands ``sinkage`` above the slice's bottom (the whole
+    segment, fore and aft of the lowest point)."""
+    z = jnp.clip(sinkage, 0.0, radius)
+    return 2.0 * jnp.sqrt(z * (2.0 * radius - z))
+
+
+def stick_damping(resistance, speed, stick_speed):
+    """Damping c = R / max(|v|, v_stick) (N s/m) standing for a resistance that reacts up to R,
+    set-valued at rest (Karnopp's stick-slip law, regularised): handed to the linearly-implicit velocity
+    update, the force -c v_new is -R sign(v) while the slice moves faster than v_stick and a stiff
+    damper R / v_stick inside that band, under which a force F < R holds the slice to a creep of at
+    most v_stick F / R. Being implicit it neither chatters nor overshoots through zero at any sub-step.
+    Its price is a late breakaway: c comes from the last sub-step's speed, so a body of mass m under
+    F > R follows m v + dt R ln(v / v_stick) = (F - R) t instead of m v = (F - R) t, a delay of
+    dt R ln(v / v_stick) / (F - R) (about 1 s at a 5 % surplus for the machine on a wall, 0.05 s at
+    a surplus of R; tests/vehicle/test_soil.py)."""
+    return resistance / jnp.maximum(jnp.abs(speed), stick_speed)
+
+
 def soil_stiffness_at_static_load(params: VehicleParams, layout: ContactLayout) -> np.ndarray:
     """Secant stiffness W/z0 of each slice at its static load (for choosing damping), N/m."""
     s = params.soil
@@ -133,21 +232,27 @@ class ContactOutput:
     spin_torque: jax.Array  # (E,) torque about the axle from the tangential force (forward positive)
     spin_stiffness: jax.Array  # (E,) -d(spin_torque)/d(omega) >= 0, for the implicit spin update
     normal_force: jax.Array  # (E,)
-    tangential_force: jax.Array  # (2, E) longitudinal, lateral
+    tangential_force: jax.Array  # (2, E) longitudinal, lateral (the slip law's)
     slip: jax.Array  # (E,) longitudinal slip ratio (omega R - v_x)/v_ref, traction positive
     slip_angle_tan: jax.Array  # (E,) tan of the slip angle, v_y / max(|v_x|, v_eps)
     sinkage: jax.Array  # (E,) depth of the lowest point below the original surface (m)
-    dig_target: jax.Array  # (E,) slip-sinkage rut depth the slice is digging towards (m)
-    dig_rate: jax.Array  # (E,) 1/s, how fast the rut deepens towards a deeper dig_target
-    travel_rate: jax.Array  # (E,) 1/s, how fast it is left behind (travel over one dig length)
+    rut_depth: jax.Array  # (E,) z_max of the rut map at the contact point (m)
+    dig_target: jax.Array  # (E,) depth the slip-sinkage digs the soil under the slice towards (m)
+    dig_rate: jax.Array  # (E,) 1/s, how fast it digs there (as fast as the tread moves soil)
     in_contact: jax.Array  # (E,) bool
     # Velocity derivative of the tangential ground force, -dF/dv = sum_k c_k e_k e_k^T over the ground
     # plane e_k = (t, l): the integrator treats these dampings implicitly (the slip law is stiff at
     # v -> 0); the normal direction is soft enough to stay explicit.
     frame: jax.Array  # (2 axes, 3 components, E): t, l
     damping: jax.Array  # (2, E): c_t, c_l >= 0 (N s/m) of the slip law (couples to the wheel spin)
-    resistance: jax.Array  # (E,) magnitude of the motion resistance (N)
-    # (E,) -d(resistance force)/dv_x >= 0 along t (N s/m): the body sees c_t + this, the spin only c_t
+    # Compaction resistance (N): the bounds ahead (+t) and behind (-t), and the one the slice's
+    # direction of travel applies.
+    resistance_ahead: jax.Array  # (E,)
+    resistance_behind: jax.Array  # (E,)
+    resistance: jax.Array  # (E,)
+    bulldozing: jax.Array  # (E,) lateral bulldozing bound in the slice's sideways direction of travel (N)
+    # (2, E) the stick dampings of the resistance along t and of the bulldozing along l (N s/m): the
+    # body sees damping + these, the spin only the slip law's c_t
     resistance_damping: jax.Array
 
 
@@ -260,7 +365,7 @@ def contact_forces(
     omega: jax.Array,
     spin: jax.Array,
     mu: jax.Array,
-    dig: jax.Array,
+    soil: jax.Array,
     tuning: VehicleTuning | None = None,
 ) -> ContactOutput:
     """Forces of every slice.
@@ -270,8 +375,9 @@ def contact_forces(
 
     centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
     and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
-    positive); mu: mu_eff per slice; dig: rut depth under each slice (m). ``geometry`` is
-    ``vehicle_geometry(params)``; ``tuning`` the soil knobs (default: those of ``params``).
+    positive); mu: mu_eff per slice; soil: the machine's rut map (:mod:`mudpit.vehicle.soil`; not read
+    with the mud model off). ``geometry`` is ``vehicle_geometry(params)``; ``tuning`` the soil knobs
+    (default: those of ``params``).
     """
     layout = geometry.layout
     radius = jnp.asarray(layout.radius, centre.dtype)
@@ -280,35 +386,43 @@ def contact_forces(
     n = n / jnp.sqrt(dot3(n, n))
     depth = overlap * n[2]  # penetration along the normal (the local surface as its tangent plane)
     in_contact = depth > 0.0
+    sinkage = jnp.maximum(depth, 0.0)
 
     t = unit3(cross3(axle, n))
     lat = cross3(n, t)
     v = velocity + cross3(omega, p - centre)
     v_n, v_x, v_y = dot3(v, n), dot3(v, t), dot3(v, lat)
 
-    # Normal force (never pulling).
+    # The rut map at the contact point and one cell beyond the patch ahead, behind, left and right (one
+    # gather for all five). Normal force: on the virgin curve or the reload line below the rut.
     static = layout.static_load
     if params.mud:
-        soil_sink = depth - dig
+        reach_t = 0.5 * layout.patch_length + CELL_M
+        reach_l = 0.5 * layout.slice_width + CELL_M
+        xy, t_xy, l_xy = p[:2], t[:2], lat[:2]
+        probes = jnp.stack(
+            [xy, xy + reach_t * t_xy, xy - reach_t * t_xy, xy + reach_l * l_xy, xy - reach_l * l_xy], axis=1
+        )
+        rut, ahead, behind, left, right = soil_depth_at(soil, probes)
         tuning = vehicle_tuning(params) if tuning is None else tuning
         scale = soil_moduli_scale(params, tuning, mu, depth_fraction(surface, p[2] + overlap))
-        f_elastic = bekker_normal_force(
-            params, jnp.maximum(soil_sink, 0.0), layout.slice_width, layout.wheel_width, layout.radius, scale
+        f_elastic = soil_normal_force(
+            params, sinkage, rut, layout.slice_width, layout.wheel_width, layout.radius, scale
         )
         # Secant stiffness at the static load scales as moduli_scale^(1/(n + 1/2)); damping as its root.
         k_eff = soil_stiffness_at_static_load(params, layout) * scale ** (1.0 / (params.soil.n + 0.5))
         zeta = params.soil.damping_ratio
     else:
-        soil_sink = depth
+        rut = jnp.zeros_like(sinkage)
         k_eff = np.where(
             layout.wheel == 0,
             params.rigid.drum_stiffness_npm / params.drum_slices,
             params.rigid.tyre_stiffness_npm / params.tyre_slices,
         )
-        f_elastic = k_eff * jnp.maximum(depth, 0.0)
+        f_elastic = k_eff * sinkage
         zeta = params.rigid.damping_ratio
     c_n = (2.0 * zeta * jnp.sqrt(k_eff * static / G)).astype(centre.dtype)
-    f_n = jnp.where(soil_sink > 0.0, jnp.maximum(f_elastic - c_n * v_n, 0.0), 0.0)
+    f_n = jnp.where(f_elastic > 0.0, jnp.maximum(f_elastic - c_n * v_n, 0.0), 0.0)
 
     # Tangential force: saturating in the combined slip, inside the friction circle mu F_n.
     tr = params.traction
@@ -328,27 +442,35 @@ def contact_forces(
     spin_torque = -f_x * radius
     spin_stiffness = -(radius**2) * dfx_dsx / v_ref
 
-    # Motion resistance, opposing travel, only under load. Its sign is smoothed over a small speed v_s:
-    # -R v_x / sqrt(v_x^2 + v_s^2) is a damper of R / v_s near rest, stiff enough to alias at 10 ms in a
-    # dug-in stall, so its speed derivative joins the implicit velocity update (``resistance_damping``).
+    # Motion resistance, only under load, for the rut ahead of the patch in its direction of travel;
+    # bulldozing of the soil beside it, for the part of the slice's sinkage standing above the soil
+    # there (the drum's inner slices move sideways inside the drum's own rut: only its end faces push).
+    # Both are reactions up to their bounds (stick_damping), implicit in the velocity update.
     if params.mud:
-        resistance = compaction_resistance(params, f_n, depth, radius)
+        r_c = compaction_resistance(params, f_n, sinkage, radius)
+        r_ahead = rut_compaction_resistance(params, r_c, sinkage, ahead)
+        r_behind = rut_compaction_resistance(params, r_c, sinkage, behind)
+        face_left, face_right = sinkage - left, sinkage - right
+        b_left = bulldozing_resistance(params, face_left, submerged_chord(face_left, radius))
+        b_right = bulldozing_resistance(params, face_right, submerged_chord(face_right, radius))
     else:
-        resistance = params.rigid.rolling_resistance * f_n
-    v_s = tr.resistance_sign_speed_mps
-    inv_speed = 1.0 / jnp.sqrt(v_x**2 + v_s**2)
-    f_long = f_x - resistance * v_x * inv_speed
-    resistance_damping = resistance * v_s**2 * inv_speed**3
+        r_ahead = r_behind = params.rigid.rolling_resistance * f_n
+        b_left = b_right = jnp.zeros_like(f_n)
+    resistance = jnp.where(v_x >= 0.0, r_ahead, r_behind)
+    bulldozing = jnp.where(v_y >= 0.0, b_left, b_right)
+    c_res = stick_damping(resistance, v_x, tr.stick_speed_mps)
+    c_bull = stick_damping(bulldozing, v_y, tr.stick_speed_mps)
 
-    force = f_n * n + f_long * t + f_y * lat
+    force = f_n * n + (f_x - c_res * v_x) * t + (f_y - c_bull * v_y) * lat
     slip = -s_x
     if params.mud:
-        dig_target = jnp.maximum(soil_sink, 0.0) * (lyasko_slip_sinkage_factor(jnp.abs(slip)) - 1.0)
+        z_load = bekker_sinkage(
+            params, f_elastic, layout.slice_width, layout.wheel_width, layout.radius, scale
+        )
+        dig_target = z_load * lyasko_slip_sinkage_factor(jnp.abs(slip))
         dig_rate = jnp.maximum(jnp.abs(roll), jnp.abs(v_x)) / params.soil.dig_length_m
-        travel_rate = jnp.abs(v_x) / params.soil.dig_length_m
     else:
-        dig_target = jnp.zeros_like(depth)
-        dig_rate = travel_rate = jnp.zeros_like(depth)
+        dig_target = dig_rate = jnp.zeros_like(depth)
     return ContactOutput(
         force=force,
         point=p,
@@ -358,13 +480,16 @@ def contact_forces(
         tangential_force=jnp.stack([f_x, f_y]),
         slip=slip,
         slip_angle_tan=v_y / jnp.maximum(jnp.abs(v_x), tr.v_eps_mps),
-        sinkage=jnp.maximum(depth, 0.0),
+        sinkage=sinkage,
+        rut_depth=rut,
         dig_target=dig_target,
         dig_rate=dig_rate,
-        travel_rate=travel_rate,
         in_contact=in_contact,
         frame=jnp.stack([t, lat]),
         damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref]),
+        resistance_ahead=r_ahead,
+        resistance_behind=r_behind,
         resistance=resistance,
-        resistance_damping=resistance_damping,
+        bulldozing=bulldozing,
+        resistance_damping=jnp.stack([c_res, c_bull]),
     )

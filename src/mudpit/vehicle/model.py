@@ -25,7 +25,8 @@ import numpy as np
 from mudpit.terrain.adhesion import AdhesionField, patch_mean
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
-from mudpit.vehicle.contact import contact_forces, cross3
+from mudpit.vehicle import soil as soil_map
+from mudpit.vehicle.contact import bekker_sinkage, contact_forces, cross3, deepest_disc_point, unit3
 from mudpit.vehicle.geometry import VehicleGeometry, vehicle_geometry
 from mudpit.vehicle.multibody import (
     BodyLoads,
@@ -77,7 +78,9 @@ class VehicleState:
     psi_rate: jax.Array
     spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
     drive_ref: jax.Array  # () drive speed reference after the pump's slew limit (m/s)
-    dig: jax.Array  # (E,) slip-sinkage rut depth under each contact slice (m)
+    rut: jax.Array  # (E,) depth of the rut map under each slice after its last press (m)
+    # (NY, NX) the rut map z_max (mudpit.vehicle.soil); None in a stored start (stamp_soil rebuilds it)
+    soil: jax.Array | None
     spool: jax.Array  # () valve spool position in [-1, 1]
     p_a: jax.Array  # () line A pressure (Pa)
     p_b: jax.Array  # () line B pressure (Pa)
@@ -249,7 +252,7 @@ def _substep(
         omega_slices,
         spin_slices,
         inputs.mu,
-        s.dig,
+        s.soil,
         inputs.tuning,
     )
 
@@ -277,11 +280,12 @@ def _substep(
     t_drive = jnp.clip(t_drive_raw, -t_max, t_max)
     loop_gain = jnp.where(jnp.abs(t_drive_raw) < t_max, gain, 0.0)
 
-    # Bodies and wheel spins in one linearly-implicit step; the body sees the resistance's speed
-    # derivative along t on top of the slip law's, the spins only the slip law's.
+    # Bodies and wheel spins in one linearly-implicit step; the body sees the stick dampings of the
+    # resistance (along t) and the bulldozing (along l) on top of the slip law's, the spins only the
+    # slip law's.
     wheel_of = jnp.asarray(np.eye(3)[layout.wheel], c.point.dtype)  # (E, 3) one-hot
     radius = jnp.asarray(layout.radius, c.point.dtype)
-    body_damping = c.damping.at[0].add(c.resistance_damping)
+    body_damping = c.damping + c.resistance_damping
     t_axis, c_t = c.frame[0], c.damping[0]
     damping = ImplicitDamping(
         front=contact_damping_matrix(arms_f, c.frame[..., :nf], body_damping[:, :nf]),
@@ -303,10 +307,7 @@ def _substep(
     )
     spin = s.spin + spin_delta
 
-    # Slip-sinkage ruts: exact exponential approach to the Lyasko target, deepening as fast as the tread
-    # moves soil, but filling in only as the wheel travels out of its rut (a stalled rut stays dug).
-    rate = jnp.where(c.dig_target > s.dig, c.dig_rate, c.travel_rate)
-    dig = c.dig_target + (s.dig - c.dig_target) * jnp.exp(-dt * rate)
+    soil, rut = _press_soil(params, layout, s.soil, c, dt)
 
     spool, p_a, p_b = hydraulics.hydraulics_step(
         params.steering,
@@ -330,7 +331,8 @@ def _substep(
         psi_rate=u_new[7],
         spin=spin,
         drive_ref=drive_ref,
-        dig=dig,
+        rut=rut,
+        soil=soil,
         spool=spool,
         p_a=p_a,
         p_b=p_b,
@@ -338,6 +340,25 @@ def _substep(
         nonfinite=s.nonfinite,
     )
     return new, c
+
+
+def _press_soil(params: VehicleParams, layout, soil, c, dt):
+    """(map, per-slice rut) after every slice has pressed its footprint to its sinkage, or, where it
+    slips, dug it towards the Lyasko depth: an exact exponential approach from the map's depth under it,
+    as fast as the tread moves soil. The rut stays where it was made; the wheel leaves it.
+
+    Only finite depths down to the slice's radius are written (deeper would bury the axle, outside
+    what a disc under the original surface models), so the map stays finite and bounded whatever a
+    sub-step does: step's non-finite guard can leave it out."""
+    if not params.mud:
+        return soil, c.rut_depth
+    dug = c.dig_target + (c.rut_depth - c.dig_target) * jnp.exp(-dt * c.dig_rate)
+    press = jnp.maximum(c.sinkage, jnp.where(c.dig_target > c.rut_depth, dug, 0.0))
+    press = jnp.where(jnp.isfinite(press), jnp.clip(press, 0.0, layout.radius), 0.0)
+    points = soil_map.footprint_points(
+        c.point[:2], c.frame[0, :2], c.frame[1, :2], layout.patch_length, layout.slice_width
+    )
+    return soil_map.press_soil(soil, points, press), jnp.maximum(c.rut_depth, press)
 
 
 def _replace(s: VehicleState, **kw) -> VehicleState:
@@ -416,7 +437,10 @@ def step(
     ``tuning`` replaces the calibration knobs of ``params`` (default: ``vehicle_tuning(params)``).
 
     A NaN/Inf command or a sub-step that turns the state non-finite sets ``state.nonfinite`` and holds
-    the last finite state, so nothing non-finite ever propagates.
+    the last finite state, so nothing non-finite ever propagates. The rut map is left out of that
+    guard: only finite, bounded depths are ever written into it (:func:`_press_soil`), so it needs no
+    check, and holding it would copy the whole map every control step. After a discarded step it keeps
+    the (finite) ruts the discarded sub-steps pressed.
     """
     for name in ("steering_wheel_deg", "speed_mps"):
         shape = jnp.shape(getattr(command, name))
@@ -444,19 +468,27 @@ def step(
     state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
     state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole.
+    soil = state.soil
+    state, start = _replace(state, soil=None), _replace(start, soil=None)
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
     )
     state = jax.tree.map(lambda new, old: jnp.where(finite, new, old), state, start)
-    state = _replace(state, nonfinite=start.nonfinite | ~finite)
+    state = _replace(state, soil=soil, nonfinite=start.nonfinite | ~finite)
     c = jax.tree.map(lambda x: jnp.where(finite, x, jnp.zeros_like(x)), c)
     return state, sensors(params, geometry, state, c, mu, terrain)
 
 
-def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> VehicleState:
+def initial_pose_state(
+    params: VehicleParams, surface, drum_xy, heading_rad, tuning: VehicleTuning | None = None
+) -> VehicleState:
     """The machine placed (not yet settled) with its drum centre over ``drum_xy``, heading ``heading_rad``
     (front-frame x axis, from +x), pitched to the chord between the drum and rear-axle ground heights,
-    each wheel sunk to its nominal static sinkage."""
+    each wheel sunk to its nominal static sinkage, on virgin soil.
+
+    With mud that is each wheel's Bekker sinkage under its static load at the knobs' moduli scale
+    (``tuning``, default those of ``params``): soil keeps the deepest sinkage it is pressed to, so a
+    machine dropped from higher would settle as deep as its bounce went."""
     geometry = vehicle_geometry(params)
     drum_xy = jnp.asarray(drum_xy, jnp.float32)
     fwd = jnp.array([jnp.cos(heading_rad), jnp.sin(heading_rad)])
@@ -464,10 +496,27 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
     rear_xy = drum_xy - wheelbase * fwd
     z_drum, _ = surface.height_and_gradient(drum_xy)
     z_rear, _ = surface.height_and_gradient(rear_xy)
-    pitch = -jnp.arctan2(z_drum - z_rear, wheelbase)  # nose up is negative about +y
+    if params.mud:
+        layout = geometry.layout
+        moduli_scale = (vehicle_tuning(params) if tuning is None else tuning).moduli_scale
+        drum, tyre = 0, int(np.argmax(layout.wheel == 1))
+        sink, sink_rear = (
+            bekker_sinkage(
+                params,
+                layout.static_load[k],
+                layout.slice_width[k],
+                layout.wheel_width[k],
+                layout.radius[k],
+                moduli_scale,
+            )
+            for k in (drum, tyre)
+        )
+    else:
+        sink = sink_rear = 0.005  # a first guess under the elastic static deflection; settle() finds it
+    # pitched to the chord between the wheels' sunk bottoms (nose up is negative about +y)
+    pitch = -jnp.arctan2((z_drum - sink) - (z_rear - sink_rear), wheelbase)
     quat = quat_from_yaw_pitch_roll(jnp.asarray(heading_rad, jnp.float32), pitch, 0.0)
     r_f = quat_to_matrix(quat)
-    sink = 0.05 if params.mud else 0.005  # a first guess under the static sinkage; settle() finds it
     drum_world = jnp.concatenate([drum_xy, (z_drum + float(geometry.wheel_radius[0]) - sink)[None]])
     pos = drum_world - r_f @ jnp.asarray(geometry.drum_centre_in_front, jnp.float32)
     zero = jnp.float32(0.0)
@@ -482,7 +531,8 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
         psi_rate=zero,
         spin=jnp.zeros(3),
         drive_ref=zero,
-        dig=jnp.zeros(geometry.layout.wheel.size),
+        rut=jnp.zeros(geometry.layout.wheel.size),
+        soil=soil_map.empty_soil_map(),
         spool=zero,
         # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.
         p_a=jnp.float32(0.5 * params.steering.supply_pressure_pa),
@@ -490,6 +540,28 @@ def initial_pose_state(params: VehicleParams, surface, drum_xy, heading_rad) -> 
         time=zero,
         nonfinite=jnp.bool_(False),
     )
+
+
+def stamp_soil(params: VehicleParams, surface, state: VehicleState) -> VehicleState:
+    """``state`` with its rut map rebuilt from its per-slice ruts: virgin soil with each slice's
+    footprint, at its contact point in this pose, pressed to ``state.rut``. A settled start stored
+    without its map (one per scenario and heading; :mod:`mudpit.env.params`) is reset this way: for a
+    machine at rest it is the map the settling left under it."""
+    geometry = vehicle_geometry(params)
+    layout = geometry.layout
+    soil = soil_map.empty_soil_map()
+    if not params.mud:
+        return _replace(state, soil=soil)
+    frames, pos_r = _joint_frames(geometry, state)
+    zero = jnp.zeros(3)
+    centre, axle, _, _ = _slices_world(geometry, state, frames, pos_r, zero, zero)
+    point, _, grad = deepest_disc_point(surface, centre, axle, jnp.asarray(layout.radius, centre.dtype))
+    n = unit3(jnp.stack([-grad[0], -grad[1], jnp.ones_like(grad[0])]))
+    t = unit3(cross3(axle, n))
+    points = soil_map.footprint_points(
+        point[:2], t[:2], cross3(n, t)[:2], layout.patch_length, layout.slice_width
+    )
+    return _replace(state, soil=soil_map.press_soil(soil, points, state.rut))
 
 
 def settle(
@@ -522,7 +594,7 @@ def init_state(
 ) -> VehicleState:
     """A settled machine at rest: drum over ``drum_xy`` (default: the pit-bottom centre), heading +y."""
     return settle(
-        initial_pose_state(params, terrain.surface, drum_xy, heading_rad),
+        initial_pose_state(params, terrain.surface, drum_xy, heading_rad, tuning),
         terrain,
         params,
         settle_seconds,

@@ -42,6 +42,29 @@ class SoilParams:
     # The extra sinkage is reached over one contact length of wheel travel or of slipping surface
     # (the wheel "digs" as fast as its tread moves soil).
     dig_length_m: float = 0.4  # ~ the drum's contact length sqrt(D z0) = sqrt(1.6 x 0.09)
+    # Elastic unload/reload (the rut map, mudpit.vehicle.soil): Wong's repetitive-loading law, a linear
+    # line p = p_u - k_u (z_u - z) below the deepest sinkage z_u with k_u = k_0 + A_u z_u (Wong, *Theory
+    # of Ground Vehicles*, Sec. 2.3, response to repetitive normal loading; his table gives k_0 = 0 and
+    # A_u of 86,000-503,000 kN/m^4 for sands, loams and snow; this is the North Gower clayey loam's,
+    # the wettest clayey soil listed; values quoted from memory, not checked against a copy of the
+    # book). It is Chrono SCM's elastic_K (Pa/m, "must be larger than Kphi") made to grow with the rut:
+    # at the 9 cm static sinkage k_u = 12 MPa/m, ten times the virgin tangent dp/dz there, so a wheel
+    # lifts 1.4 cm of elastic rebound off a rut it made.
+    unload_modulus_au: float = 135.0e6  # A_u, N/m^4
+    # Bulldozing (Wong's R_b, contact.bulldozing_resistance): the strength and weight of the same clay.
+    # Wong, Table 2.3, clayey soil (Thailand) 38 % moisture, beside the moduli above: c = 4.14 kPa,
+    # phi = 13 deg (quoted from memory with them).
+    cohesion_pa: float = 4.14e3
+    friction_angle_deg: float = 13.0
+    # Unit weight of a wet clay: saturated clays weigh 16-20 kN/m^3 (any soil-mechanics text, e.g. Das,
+    # *Principles of Geotechnical Engineering*, typical unit weights); Table 2.3 gives none.
+    unit_weight_npm3: float = 18.0e3
+    # Terzaghi's bearing-capacity factors at phi = 13 deg (general shear), which Wong's passive-earth
+    # coefficients use: N_c = (N_q - 1) cot phi = 11.41 from Terzaghi's closed form of N_q (checked in
+    # the tests); N_gamma has no closed form, 1.16 as tabulated (Kumbhojkar 1993, in Das, *Principles of
+    # Foundation Engineering*, Terzaghi's factors).
+    bearing_nc: float = 11.41
+    bearing_ngamma: float = 1.16
     # Vertical damping of the soil contact, as a fraction of critical for the machine on flat ground:
     # wet clay is strongly dissipative (plastic); 0.5 keeps settling quick and free of bounce.
     damping_ratio: float = 0.5
@@ -83,6 +106,11 @@ class SoilParams:
             raise ValueError(
                 f"soil.bottom_moduli_ratio must lie in [0.25, 1], got {self.bottom_moduli_ratio}"
             )
+        for name in ("unload_modulus_au", "cohesion_pa", "unit_weight_npm3", "bearing_nc", "bearing_ngamma"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"soil.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.friction_angle_deg < 90.0:
+            raise ValueError(f"soil.friction_angle_deg must lie in (0, 90), got {self.friction_angle_deg}")
         if not self.mu_reference > 0.0:
             raise ValueError(f"soil.mu_reference must be positive, got {self.mu_reference}")
 
@@ -113,9 +141,14 @@ class TractionParams:
     # Speed below which slip is measured against this speed instead (regularises v -> 0); also sets
     # how quickly friction holds a machine at rest (creep ~ F / (mu F_n / (s0 v_eps))).
     v_eps_mps: float = 0.3
-    # Motion resistance opposes travel; its sign is smoothed over this speed so that a machine at rest
-    # feels none (compaction resistance is a resistance to motion, not a static force).
-    resistance_sign_speed_mps: float = 0.05
+    # Motion resistance (and bulldozing) is a reaction up to its magnitude R, set-valued at rest: the
+    # force -R v / max(|v|, v_stick), implicit in the velocity update, is that set-valued law regularised
+    # below v_stick (Karnopp's stick band as a stiff implicit damper R / v_stick; contact.stick_damping).
+    # A slice held by a force F < R creeps at most v_stick F / R, and above v_stick the law is exactly
+    # -R sign(v). 0.5 mm/s keeps a stalled machine's creep under 0.5 mm/s (5 mm over 10 s, far below a
+    # map cell); the breakaway delay it costs grows only with ln(1 / v_stick). Not a fit: any value well
+    # under the speeds the manoeuvres care about gives the same motion.
+    stick_speed_mps: float = 5.0e-4
 
 
 @dataclass(frozen=True)
