@@ -36,7 +36,8 @@ def test_free_fall_accelerates_at_g_without_rotating():
     assert float(start.pos[2] - s.drum_pos[-1, 2]) == pytest.approx(
         0.5 * 9.81 * t**2 + 0.0, rel=0.02, abs=0.01
     )
-    assert abs(float(s.pitch[-1])) < 1e-4 and abs(float(s.articulation[-1])) < 1e-5
+    # placed pitched to the chord between the sunk drum and tyres; falling, it keeps that pitch
+    assert abs(float(s.pitch[-1] - s.pitch[0])) < 1e-4 and abs(float(s.articulation[-1])) < 1e-5
 
 
 def test_at_rest_it_stays_at_rest(at_rest):

@@ -21,10 +21,12 @@ CELL_X = soil.ORIGIN_XY[0] + (np.arange(soil.NX) + 0.5) * soil.CELL_M
 CELL_Y = soil.ORIGIN_XY[1] + (np.arange(soil.NY) + 0.5) * soil.CELL_M
 
 
-def pressed(depth, where=lambda x, y: np.ones_like(x, bool)):
-    """A rut map pressed to ``depth`` on the cells whose centres satisfy ``where``, virgin elsewhere."""
+def pressed(depth, where=lambda x, y: np.ones_like(x, bool), dug=0.0):
+    """A rut map pressed to ``depth`` (and dug to ``dug``) on the cells whose centres satisfy ``where``,
+    virgin elsewhere."""
     x, y = np.meshgrid(CELL_X, CELL_Y)
-    return jnp.asarray(np.where(where(x, y), depth, 0.0), jnp.float32)
+    inside = where(x, y)[..., None]
+    return jnp.asarray(np.where(inside, [depth, dug], 0.0), jnp.float32)
 
 
 def bekker_load(z, wheel):
@@ -108,6 +110,26 @@ def test_reversing_into_its_own_rut_gets_no_forward_push():
     np.testing.assert_allclose(-np.asarray(ahead.force[0])[DRUM], bekker_resistance(0.09, DRUM), rtol=1e-4)
 
 
+def test_a_dug_hole_carries_the_drum_at_its_floor_and_its_wall_resists():
+    """A drum that has spun in place dug its column 3 z0 deep (Lyasko's full slip, 4 z0 in all) and
+    pressed it z0 = 9 cm below that. At 36 cm it carries the load that pressed it, as at 9 cm on virgin
+    soil: dug soil is gone, not compacted. Digging deeper under it only lowers what it carries (were the
+    hole recorded as pressed to 36 cm, deepening it would lift the drum out). Driving on out of the hole
+    into undug soil pays Bekker's resistance of the whole 36 cm: 0.38 of the load."""
+    hole = pressed(0.09, lambda x, y: x < 0.1, dug=0.27)
+    c = contact(0.36, hole, velocity=(0.3, 0.0, 0.0))
+    np.testing.assert_allclose(np.asarray(c.normal_force)[DRUM], bekker_load(0.09, DRUM), rtol=1e-4)
+    deeper = contact(0.36, pressed(0.09, lambda x, y: x < 0.1, dug=0.30))
+    assert np.all(np.asarray(deeper.normal_force)[DRUM] < np.asarray(c.normal_force)[DRUM])
+    load = bekker_load(0.09, DRUM)
+    resistance = load * 3 / ((3 - N) * (N + 1)) * np.sqrt(0.36 / (2 * LAYOUT.radius[DRUM]))
+    np.testing.assert_allclose(-np.asarray(c.force[0])[DRUM], resistance, rtol=1e-4)
+    assert resistance.sum() / load.sum() == pytest.approx(0.38, abs=0.005)
+    # along its own trench (dug and pressed ahead too) it pays nothing
+    trench = contact(0.36, pressed(0.09, dug=0.27), velocity=(0.3, 0.0, 0.0))
+    assert np.abs(np.asarray(trench.force[0])[DRUM]).max() < 1e-4 * resistance.max()
+
+
 def _implicit_run(force_ratio, seconds=10.0, dt=0.01, mass=10_000.0, resistance=50_000.0):
     """A body of ``mass`` (kg) from rest under a push of ``force_ratio`` x the resistance, through the
     linearly-implicit update the model makes, v' = (m v + dt F) / (m + dt c(v)) with the resistance's
@@ -168,14 +190,16 @@ def test_a_sunk_drum_bulldozes_sideways_into_virgin_soil_not_into_its_rut():
     assert np.abs(np.asarray(right.force[1]) - slip_law(right))[DRUM].max() < 1e-4 * by_hand.max()
 
 
-def test_the_map_keeps_the_deepest_press_and_drops_what_falls_off_it():
+def test_the_map_keeps_the_deepest_press_and_dig_and_drops_what_falls_off_it():
     m = soil.empty_soil_map()
     points = jnp.asarray([[[0.03], [50.0]], [[0.03], [0.0]]], jnp.float32)  # (2, E=2, K=1): on, off the map
-    m = soil.press_soil(m, points, jnp.asarray([0.2, 0.3], jnp.float32))
-    m = soil.press_soil(m, points, jnp.asarray([0.1, 0.3], jnp.float32))  # shallower: no change
-    assert float(m.max()) == pytest.approx(0.2) and int((m > 0).sum()) == 1
+    m = soil.press_soil(m, points, jnp.asarray([[0.2, 0.3], [0.05, 0.1]], jnp.float32))
+    m = soil.press_soil(m, points, jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32))  # deeper dig only
+    assert float(m[..., soil.PRESSED].max()) == pytest.approx(0.2)
+    assert float(m[..., soil.DUG].max()) == pytest.approx(0.07)
+    assert int((m > 0).any(-1).sum()) == 1
     at = jnp.asarray([[0.05, 100.0], [0.05, 0.0]], jnp.float32)  # the cell's centre, and off the map
-    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(m, at)), [0.2, 0.0])
+    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(m, at)), [[0.2, 0.0], [0.07, 0.0]])
 
 
 def test_every_pit_of_the_three_sets_fits_on_the_map():

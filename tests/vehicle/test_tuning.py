@@ -20,6 +20,9 @@ P = VehicleParams()
 #: A 20 % grade of wet clay with plenty of adhesion: grade resistance 0.196 W plus the clay's compaction
 #: resistance ~0.19 W, so only the torque limit decides whether the machine climbs it.
 GRADE = uniform_terrain(0.7, 0.0, 0.2)
+#: The same clay level: at rest on the grade the drum carries less than its flat-ground share and rides
+#: the reload line of the deeper rut it was placed in, so Bekker's static law is read on the flat.
+FLAT = uniform_terrain(0.7)
 MOVED = P.replace(
     drive=DriveParams(tractive_fraction=0.36, drum_torque_share=0.5),
     soil=SoilParams(moduli_scale=1.4, mu_softening_exponent=1.2),
@@ -49,8 +52,8 @@ def runs():
         "firm": vehicle_tuning(P.replace(soil=SoilParams(moduli_scale=2.0))),
     }
     out = {name: climb(GRADE, P, t, 1.0) for name, t in points.items()}
-    out["firm-at-rest"] = climb(GRADE, P, points["firm"], 0.0)
-    out["default-at-rest"] = climb(GRADE, P, points["default"], 0.0)
+    out["firm-at-rest"] = climb(FLAT, P, points["firm"], 0.0)
+    out["default-at-rest"] = climb(FLAT, P, points["default"], 0.0)
     return out, climb._cache_size()
 
 
@@ -91,7 +94,8 @@ def test_tractive_fraction_decides_a_climb_that_traction_allows(runs):
 
 
 def test_moduli_scale_sets_the_static_sinkage(runs):
-    """n = 0.5: Bekker's load is linear in sinkage, so twice the moduli halve the static sinkage."""
+    """n = 0.5: Bekker's load is linear in sinkage, so twice the moduli halve the static sinkage (at rest
+    on the flat)."""
     out, _ = runs
     ratio = float(out["firm-at-rest"].drum_sinkage[-1] / out["default-at-rest"].drum_sinkage[-1])
     assert ratio == pytest.approx(0.5, rel=0.05)

@@ -7,11 +7,13 @@ Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 2. local ground frame from the normal and the axle: longitudinal t = axle x n, lateral l = n x t;
 3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
    slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
-4. the soil under the slice, from the machine's rut map (:mod:`mudpit.vehicle.soil`): the deepest sinkage
-   z_max the soil has been pressed or dug to, read at the contact point, one cell beyond the patch's
-   leading and trailing edges and beyond its two sides;
+4. the soil under the slice, from the machine's rut map (:mod:`mudpit.vehicle.soil`): how deep it has
+   been pressed and how deep it has been dug, read at the contact point, one cell beyond the patch's
+   leading and trailing edges and beyond its two sides; the slice sinks into its column of soil by its
+   sinkage less the dug depth;
 5. normal force: Bekker pressure-sinkage of a rigid wheel, on the virgin curve where the slice sinks
-   deeper than z_max and on the elastic reload line below it (:func:`soil_normal_force`), plus damping,
+   into its column deeper than it was pressed and on the elastic reload line above that
+   (:func:`soil_normal_force`), plus damping,
    never pulling; or, with the mud model off, an equivalent linear stiffness. The moduli under a slice
    follow the soil's wetness (:func:`soil_moduli_scale`): softer toward the pit bottom, where water
    collects, and optionally with the scenario's adhesion;
@@ -25,8 +27,8 @@ Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
    sunk slice moving sideways (:func:`bulldozing_resistance`). Both are reactions up to their
    magnitude, set-valued at rest, handed to the implicit velocity update as dampings
    (:func:`stick_damping`): a stalled machine stays, it does not creep;
-8. slip-sinkage: under a slipping slice the map deepens towards Lyasko's z0 (1 + i)/(1 - 0.5 i); the hole
-   stays where it was dug.
+8. slip-sinkage: a slipping slice digs its column towards Lyasko's total sinkage z0 (1 + i)/(1 - 0.5 i)
+   (:func:`slip_dig_depth`); the hole stays where it was dug.
 
 mu_eff per slice is the area-weighted mean adhesion of the cells under its patch (a square of the slice
 width times the nominal patch length), sampled once per control step by the caller.
@@ -65,6 +67,15 @@ def lyasko_slip_sinkage_factor(slip):
     return (1.0 + i) / (1.0 - 0.5 * i)
 
 
+def slip_dig_depth(static_sinkage, slip):
+    """How deep a slice slipping at ``slip`` digs the soil under it: the part of Lyasko's total sinkage
+    z0 (1 + i)/(1 - 0.5 i) that the tread has carried away, z0 ((1 + i)/(1 - 0.5 i) - 1), where z0 is the
+    sinkage its load would have in its column without slip (:func:`bekker_sinkage`). Dug soil lowers
+    the column without compacting it, so the slice still carries its load z0 into the column and its
+    total sinkage is the dug depth plus z0: Lyasko's. 0 without slip, 3 z0 at full slip."""
+    return static_sinkage * (lyasko_slip_sinkage_factor(slip) - 1.0)
+
+
 def bekker_normal_force(params: VehicleParams, sinkage, slice_width, wheel_width, radius, moduli_scale=1.0):
     """Load carried by a rigid-wheel slice at soil sinkage z (Bekker):
     W = (3 - n)/3 * b (k_c/b_w + k_phi) sqrt(D) z^(n + 1/2), the moduli times ``moduli_scale``."""
@@ -97,7 +108,7 @@ def reload_stiffness(params: VehicleParams, rut_depth, slice_width, radius, modu
 def soil_normal_force(
     params: VehicleParams, sinkage, rut_depth, slice_width, wheel_width, radius, moduli_scale=1.0
 ):
-    """Load carried by a slice at total sinkage z over soil pressed to z_max before (Chrono SCM's
+    """Load carried by a slice sunk z into a soil column pressed to z_max before (Chrono SCM's
     elastic-plastic node law, summed over a slice). Where z >= z_max the soil yields: Bekker's virgin
     curve W(z) (:func:`bekker_normal_force`). Below it the soil unloads and reloads elastically along
     W(z_max) - k_e (z_max - z) (:func:`reload_stiffness`), which is continuous at z_max, carries a wheel
@@ -236,8 +247,8 @@ class ContactOutput:
     slip: jax.Array  # (E,) longitudinal slip ratio (omega R - v_x)/v_ref, traction positive
     slip_angle_tan: jax.Array  # (E,) tan of the slip angle, v_y / max(|v_x|, v_eps)
     sinkage: jax.Array  # (E,) depth of the lowest point below the original surface (m)
-    rut_depth: jax.Array  # (E,) z_max of the rut map at the contact point (m)
-    dig_target: jax.Array  # (E,) depth the slip-sinkage digs the soil under the slice towards (m)
+    soil_under: jax.Array  # (2, E) the rut map's (pressed, dug) at the contact point (m)
+    dig_target: jax.Array  # (E,) dug depth the slip-sinkage digs the soil under the slice towards (m)
     dig_rate: jax.Array  # (E,) 1/s, how fast it digs there (as fast as the tread moves soil)
     in_contact: jax.Array  # (E,) bool
     # Velocity derivative of the tangential ground force, -dF/dv = sum_k c_k e_k e_k^T over the ground
@@ -394,7 +405,8 @@ def contact_forces(
     v_n, v_x, v_y = dot3(v, n), dot3(v, t), dot3(v, lat)
 
     # The rut map at the contact point and one cell beyond the patch ahead, behind, left and right (one
-    # gather for all five). Normal force: on the virgin curve or the reload line below the rut.
+    # gather for all five), each as (pressed, dug). Normal force: on the virgin curve or the reload line
+    # of the column under the slice, into which it sinks by its sinkage less the dug depth.
     static = layout.static_load
     if params.mud:
         reach_t = 0.5 * layout.patch_length + CELL_M
@@ -403,17 +415,19 @@ def contact_forces(
         probes = jnp.stack(
             [xy, xy + reach_t * t_xy, xy - reach_t * t_xy, xy + reach_l * l_xy, xy - reach_l * l_xy], axis=1
         )
-        rut, ahead, behind, left, right = soil_depth_at(soil, probes)
+        pressed, dug = soil_depth_at(soil, probes)  # (5, E) each
+        under = jnp.stack([pressed[0], dug[0]])
+        into = jnp.maximum(sinkage - dug, 0.0)  # (5, E): how deep the slice reaches into each column
         tuning = vehicle_tuning(params) if tuning is None else tuning
         scale = soil_moduli_scale(params, tuning, mu, depth_fraction(surface, p[2] + overlap))
         f_elastic = soil_normal_force(
-            params, sinkage, rut, layout.slice_width, layout.wheel_width, layout.radius, scale
+            params, into[0], pressed[0], layout.slice_width, layout.wheel_width, layout.radius, scale
         )
         # Secant stiffness at the static load scales as moduli_scale^(1/(n + 1/2)); damping as its root.
         k_eff = soil_stiffness_at_static_load(params, layout) * scale ** (1.0 / (params.soil.n + 0.5))
         zeta = params.soil.damping_ratio
     else:
-        rut = jnp.zeros_like(sinkage)
+        under = jnp.zeros((2, *sinkage.shape), sinkage.dtype)
         k_eff = np.where(
             layout.wheel == 0,
             params.rigid.drum_stiffness_npm / params.drum_slices,
@@ -442,15 +456,20 @@ def contact_forces(
     spin_torque = -f_x * radius
     spin_stiffness = -(radius**2) * dfx_dsx / v_ref
 
-    # Motion resistance, only under load, for the rut ahead of the patch in its direction of travel;
-    # bulldozing of the soil beside it, for the part of the slice's sinkage standing above the soil
-    # there (the drum's inner slices move sideways inside the drum's own rut: only its end faces push).
-    # Both are reactions up to their bounds (stick_damping), implicit in the velocity update.
+    # Motion resistance, only under load, for the rut ahead of the patch in its direction of travel: the
+    # work of pressing the column there from its state down to the slice's reach into it (a slice in
+    # its own dug hole faces the hole's undug wall); bulldozing of the soil beside it, for the part of
+    # the slice's sinkage standing above the soil's surface there (the drum's inner slices move sideways
+    # inside the drum's own rut: only its end faces push). Both are reactions up to their bounds
+    # (stick_damping), implicit in the velocity update.
     if params.mud:
-        r_c = compaction_resistance(params, f_n, sinkage, radius)
-        r_ahead = rut_compaction_resistance(params, r_c, sinkage, ahead)
-        r_behind = rut_compaction_resistance(params, r_c, sinkage, behind)
-        face_left, face_right = sinkage - left, sinkage - right
+        r_ahead, r_behind = (
+            rut_compaction_resistance(
+                params, compaction_resistance(params, f_n, into[k], radius), into[k], pressed[k]
+            )
+            for k in (1, 2)
+        )
+        face_left, face_right = (sinkage - pressed[k] - dug[k] for k in (3, 4))
         b_left = bulldozing_resistance(params, face_left, submerged_chord(face_left, radius))
         b_right = bulldozing_resistance(params, face_right, submerged_chord(face_right, radius))
     else:
@@ -467,7 +486,7 @@ def contact_forces(
         z_load = bekker_sinkage(
             params, f_elastic, layout.slice_width, layout.wheel_width, layout.radius, scale
         )
-        dig_target = z_load * lyasko_slip_sinkage_factor(jnp.abs(slip))
+        dig_target = slip_dig_depth(z_load, jnp.abs(slip))
         dig_rate = jnp.maximum(jnp.abs(roll), jnp.abs(v_x)) / params.soil.dig_length_m
     else:
         dig_target = dig_rate = jnp.zeros_like(depth)
@@ -481,7 +500,7 @@ def contact_forces(
         slip=slip,
         slip_angle_tan=v_y / jnp.maximum(jnp.abs(v_x), tr.v_eps_mps),
         sinkage=sinkage,
-        rut_depth=rut,
+        soil_under=under,
         dig_target=dig_target,
         dig_rate=dig_rate,
         in_contact=in_contact,

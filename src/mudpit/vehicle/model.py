@@ -78,8 +78,8 @@ class VehicleState:
     psi_rate: jax.Array
     spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
     drive_ref: jax.Array  # () drive speed reference after the pump's slew limit (m/s)
-    rut: jax.Array  # (E,) depth of the rut map under each slice after its last press (m)
-    # (NY, NX) the rut map z_max (mudpit.vehicle.soil); None in a stored start (stamp_soil rebuilds it)
+    rut: jax.Array  # (2, E) the rut map's (pressed, dug) under each slice after its last press (m)
+    # (NY, NX, 2) the rut map (mudpit.vehicle.soil); None in a stored start (stamp_soil rebuilds it)
     soil: jax.Array | None
     spool: jax.Array  # () valve spool position in [-1, 1]
     p_a: jax.Array  # () line A pressure (Pa)
@@ -343,22 +343,28 @@ def _substep(
 
 
 def _press_soil(params: VehicleParams, layout, soil, c, dt):
-    """(map, per-slice rut) after every slice has pressed its footprint to its sinkage, or, where it
-    slips, dug it towards the Lyasko depth: an exact exponential approach from the map's depth under it,
-    as fast as the tread moves soil. The rut stays where it was made; the wheel leaves it.
+    """(map, per-slice (pressed, dug)) after every slice has pressed its footprint's soil column to its
+    reach into it and, where it slips, dug it towards its slip-sinkage depth
+    (:func:`mudpit.vehicle.contact.slip_dig_depth`): an exact exponential approach from the depth dug
+    under it so far, as fast as the tread moves soil. Only the digging slices write a dug depth, so a
+    rolling wheel does not carry a hole along. The rut stays where it was made; the wheel leaves it.
 
-    Only finite depths down to the slice's radius are written (deeper would bury the axle, outside
-    what a disc under the original surface models), so the map stays finite and bounded whatever a
-    sub-step does: step's non-finite guard can leave it out."""
+    Only finite depths are written, pressed down to the slice's radius and pressed plus dug to it
+    (deeper would bury the axle, outside what a disc under the original surface models), so the map
+    stays finite and bounded whatever a sub-step does: step's non-finite guard can leave it out."""
     if not params.mud:
-        return soil, c.rut_depth
-    dug = c.dig_target + (c.rut_depth - c.dig_target) * jnp.exp(-dt * c.dig_rate)
-    press = jnp.maximum(c.sinkage, jnp.where(c.dig_target > c.rut_depth, dug, 0.0))
-    press = jnp.where(jnp.isfinite(press), jnp.clip(press, 0.0, layout.radius), 0.0)
+        return soil, c.soil_under
+    pressed_now, dug_now = c.soil_under[0], c.soil_under[1]
+    digging = c.dig_target > dug_now
+    dug = jnp.where(digging, c.dig_target + (dug_now - c.dig_target) * jnp.exp(-dt * c.dig_rate), 0.0)
+    pressed = jnp.clip(c.sinkage - dug_now, 0.0, layout.radius)
+    dug = jnp.clip(dug, 0.0, layout.radius - pressed)
+    depths = jnp.stack([pressed, dug])
+    depths = jnp.where(jnp.isfinite(depths), depths, 0.0)
     points = soil_map.footprint_points(
         c.point[:2], c.frame[0, :2], c.frame[1, :2], layout.patch_length, layout.slice_width
     )
-    return soil_map.press_soil(soil, points, press), jnp.maximum(c.rut_depth, press)
+    return soil_map.press_soil(soil, points, depths), jnp.maximum(c.soil_under, depths)
 
 
 def _replace(s: VehicleState, **kw) -> VehicleState:
@@ -531,7 +537,7 @@ def initial_pose_state(
         psi_rate=zero,
         spin=jnp.zeros(3),
         drive_ref=zero,
-        rut=jnp.zeros(geometry.layout.wheel.size),
+        rut=jnp.zeros((2, geometry.layout.wheel.size)),
         soil=soil_map.empty_soil_map(),
         spool=zero,
         # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.
@@ -544,7 +550,7 @@ def initial_pose_state(
 
 def stamp_soil(params: VehicleParams, surface, state: VehicleState) -> VehicleState:
     """``state`` with its rut map rebuilt from its per-slice ruts: virgin soil with each slice's
-    footprint, at its contact point in this pose, pressed to ``state.rut``. A settled start stored
+    footprint, at its contact point in this pose, pressed and dug to ``state.rut``. A settled start stored
     without its map (one per scenario and heading; :mod:`mudpit.env.params`) is reset this way: for a
     machine at rest it is the map the settling left under it."""
     geometry = vehicle_geometry(params)

@@ -3,31 +3,34 @@
 After Project Chrono's SCM (Soil Contact Model; ``SCMTerrain.cpp``, Krenn & Hirzinger), restricted to what
 a rigid-wheel slice model needs (docs/design.md §3, "The rut is a place"):
 
-* **Kept.** Plastic sinkage kept per grid node after the wheel has passed, and SCM's per-node elastic
-  unload/reload: SCM tries sigma = K_e (z - z_plastic) and, where that exceeds the node's yield pressure
-  (the Bekker pressure at its deepest sinkage so far), yields along Bekker and moves z_plastic down.
-  Here a node keeps the deepest sinkage it has been pressed or dug to, z_max; a slice above it rides
-  on the reload line from Bekker's load at z_max (:func:`soil_normal_force`), below it on the virgin
-  Bekker curve. Re-travel in a rut is therefore carried at about the rut's depth.
+* **Kept.** SCM's two numbers per grid node: how far the surface has gone down for good, and the
+  yield pressure its soil has been loaded to (SCM's ``sigma_yield``). SCM tries sigma = K_e (z -
+  z_plastic) and, where that exceeds the node's yield pressure, yields along Bekker and moves
+  z_plastic down; a wheel re-travelling a rut rides the elastic reload line. Here a node keeps
+  *pressed*, the deepest sinkage into its soil column so far (its yield load is Bekker's load there,
+  :func:`mudpit.vehicle.contact.soil_normal_force`), and *dug*, how deep slip has excavated it: soil
+  the tread carried away, which lowers the column without compacting it (Lyasko's slip-sinkage). A
+  slice at sinkage z below the original surface sinks z - dug into its node's column. Pressed and dug
+  must be apart: a hole dug by a spinning drum, recorded as pressed, would yield only at Bekker's load
+  of its whole depth (8 times the drum's weight at 4 z0), so deepening it under the drum would push
+  the drum up and out of it.
 * **Left out.** SCM's ray casting against meshes and its per-node Janosi-Hanamoto shear (traction here
   is the paper's adhesion law, docs/design.md §3); its bulldozing by erosion (moving soil to the rut's
-  sides and smoothing it at an angle of repose), which needs per-node heights, flood fills and a
-  variable-size domain: the bulldozing *force* of a sunk wheel is Wong's closed form instead
-  (:func:`bulldozing_resistance`); and a second map for dug (removed) soil apart from pressed soil: a
-  slip-sinkage hole's floor is treated as pressed to its depth (it carries the reload line from
-  Bekker's load there, somewhat stiffer than remoulded soil), which keeps one number per node.
+  sides and smoothing it at an angle of repose), which needs flood fills and a variable-size domain:
+  the bulldozing *force* of a sunk wheel is Wong's closed form instead
+  (:func:`mudpit.vehicle.contact.bulldozing_resistance`), and excavated soil vanishes.
 * **Added** (SCM gets it from the pressure on an inclined mesh, a slice model must say it): Bekker's
   compaction resistance as the work of deepening the rut, paid only where a slice advances into soil
-  shallower than its own sinkage (:func:`rut_compaction_resistance`).
+  shallower than its own sinkage (:func:`mudpit.vehicle.contact.rut_compaction_resistance`).
 
-The map: z_max (m, >= 0, below the original surface) on square cells of :data:`CELL_M` over the fixed
-world rectangle |x| <= :data:`HALF_X_M`, |y| <= :data:`HALF_Y_M`, which holds every scenario's pit
-(a_m <= 5.49 m, b_m <= 5.0 m, centred at the origin) plus :data:`MARGIN_M`. Outside it the soil is
-virgin: reads give 0 and writes are dropped, so the validation planes (long manoeuvres far from the
-origin) run as before on undisturbed soil. 120 x 110 float32 cells: 52,800 bytes per machine (54 MB
-for 1024 machines). Per sub-step the map is only gathered at a few points per slice and scattered
-once (a scatter-max of every slice's footprint), so XLA updates it in place; nothing operates on the
-whole map.
+The map: (pressed, dug) (m, >= 0) on square cells of :data:`CELL_M` over the fixed world rectangle
+|x| <= :data:`HALF_X_M`, |y| <= :data:`HALF_Y_M`, which holds every scenario's pit (a_m <= 5.49 m,
+b_m <= 5.0 m, centred at the origin) plus :data:`MARGIN_M`. Outside it the soil is virgin: reads give 0
+and writes are dropped, so the validation planes (long manoeuvres far from the origin) run as before
+on undisturbed soil. 120 x 110 cells of two float32: 105,600 bytes per machine (108 MB for 1024
+machines). Per sub-step the map is only gathered at a few points per slice (both numbers of a cell in
+one row) and scattered once (a scatter-max of every slice's footprint), so XLA updates it in place;
+nothing operates on the whole map.
 """
 
 from __future__ import annotations
@@ -60,9 +63,13 @@ FOOTPRINT_ALONG = 4
 FOOTPRINT_ACROSS = 3
 
 
+#: The map's two numbers per cell, in its last axis.
+PRESSED, DUG = 0, 1
+
+
 def empty_soil_map(dtype=jnp.float32) -> jax.Array:
-    """Virgin soil: z_max = 0 everywhere, (NY, NX)."""
-    return jnp.zeros((NY, NX), dtype)
+    """Virgin soil: nothing pressed or dug, (NY, NX, 2)."""
+    return jnp.zeros((NY, NX, 2), dtype)
 
 
 def _cell_index(ix, iy):
@@ -73,21 +80,22 @@ def _cell_index(ix, iy):
 
 
 def soil_depth_at(soil: jax.Array, xy: jax.Array) -> jax.Array:
-    """z_max at world points ``xy`` (2, ...): bilinear through the cell centres (continuous, so a force
-    read from it does not jump as a point crosses a cell edge); 0 off the map."""
+    """(pressed, dug) at world points ``xy`` (2, ...), as (2, ...): bilinear through the cell centres
+    (continuous, so a force read from it does not jump as a point crosses a cell edge); 0 off the map."""
     u = (xy[0] - ORIGIN_XY[0]) / CELL_M - 0.5
     v = (xy[1] - ORIGIN_XY[1]) / CELL_M - 0.5
     i0, j0 = jnp.floor(u), jnp.floor(v)
-    fu, fv = u - i0, v - j0
+    fu, fv = (u - i0)[..., None], (v - j0)[..., None]
     i0, j0 = i0.astype(jnp.int32), j0.astype(jnp.int32)
-    flat = soil.reshape(-1)
+    rows = soil.reshape(-1, 2)
 
     def corner(di, dj):
-        return jnp.take(flat, _cell_index(i0 + di, j0 + dj), mode="fill", fill_value=0.0)
+        return jnp.take(rows, _cell_index(i0 + di, j0 + dj), axis=0, mode="fill", fill_value=0.0)
 
-    return (1.0 - fv) * ((1.0 - fu) * corner(0, 0) + fu * corner(1, 0)) + fv * (
+    both = (1.0 - fv) * ((1.0 - fu) * corner(0, 0) + fu * corner(1, 0)) + fv * (
         (1.0 - fu) * corner(0, 1) + fu * corner(1, 1)
     )
+    return jnp.moveaxis(both, -1, 0)
 
 
 def footprint_points(centre_xy, along_xy, across_xy, length, width):
@@ -102,11 +110,12 @@ def footprint_points(centre_xy, along_xy, across_xy, length, width):
     return centre_xy[:, :, None] + along_xy[:, :, None] * along + across_xy[:, :, None] * across
 
 
-def press_soil(soil: jax.Array, points_xy: jax.Array, depth: jax.Array) -> jax.Array:
-    """The map after pressing the cells under ``points_xy`` (2, E, K) to at least ``depth`` (E,): one
-    scatter-max (z_max only deepens), points off the map dropped. ``depth`` must be finite."""
+def press_soil(soil: jax.Array, points_xy: jax.Array, depths: jax.Array) -> jax.Array:
+    """The map after pressing and digging the cells under ``points_xy`` (2, E, K) to at least
+    ``depths`` (2, E): (pressed, dug) of each slice. One scatter-max (both numbers only deepen), points
+    off the map dropped. ``depths`` must be finite."""
     ix = jnp.floor((points_xy[0] - ORIGIN_XY[0]) / CELL_M).astype(jnp.int32)
     iy = jnp.floor((points_xy[1] - ORIGIN_XY[1]) / CELL_M).astype(jnp.int32)
-    values = jnp.broadcast_to(depth[:, None], ix.shape)
-    flat = soil.reshape(-1).at[_cell_index(ix, iy).reshape(-1)].max(values.reshape(-1), mode="drop")
-    return flat.reshape(soil.shape)
+    values = jnp.broadcast_to(depths.T[:, None, :], (*ix.shape, 2))
+    rows = soil.reshape(-1, 2).at[_cell_index(ix, iy).reshape(-1)].max(values.reshape(-1, 2), mode="drop")
+    return rows.reshape(soil.shape)
