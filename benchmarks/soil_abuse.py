@@ -7,8 +7,9 @@ One environment per scenario of the three sets (954), each driven for ``--steps`
 actions held for ``--hold`` steps (full steering and speed reversals at random), through gymnax's
 auto-reset, so every machine runs several
 episodes and resets onto a fresh map. Prints the episodes run, the steps flagged non-finite, and the
-rut map's range at the end and over the run: every cell must stay finite and within [0, R], R the
-largest wheel radius (a rut deeper than a wheel would bury its axle; ``model._press_soil`` bounds it).
+rut map's range over the run: every cell must stay finite, its pressed and dug depths and their sum
+(the hole's floor below the original surface) within [0, R], R the largest wheel radius (a rut deeper
+than a wheel would bury its axle; ``model._press_soil`` bounds what each slice writes).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main() -> None:
                 "episodes": stats["episodes"] + jnp.sum(done),
                 "nonfinite": stats["nonfinite"] + jnp.sum(state.vehicle.nonfinite),
                 "map_nonfinite": stats["map_nonfinite"] + jnp.sum(~jnp.isfinite(soil)),
-                "deepest": jnp.maximum(stats["deepest"], jnp.max(soil)),
+                "deepest": jnp.maximum(stats["deepest"], jnp.max(soil.sum(-1))),
                 "lowest": jnp.minimum(stats["lowest"], jnp.min(soil)),
             }
             return (state, key, action, stats), None
@@ -90,7 +91,7 @@ def main() -> None:
         f"{done_steps * n:,} random-command steps on {n} pits in {seconds:.0f} s: {totals['episodes']} "
         f"episodes ended, {totals['nonfinite']} machine-steps flagged non-finite, "
         f"{totals['map_nonfinite']} non-finite map cells; rut depths in "
-        f"[{totals['lowest']:.4f}, {totals['deepest']:.4f}] m (bound [0, {bound:.2f}] m)"
+        f"[{totals['lowest']:.4f}, {totals['deepest']:.4f}] m, pressed plus dug (bound [0, {bound:.2f}] m)"
     )
 
 

@@ -392,9 +392,9 @@ def full_slip_sinkage(params: VehicleParams, tuning: VehicleTuning | None = None
 def check_rigid_climbs_and_sinkage(params: VehicleParams = DEFAULT_VEHICLE) -> CheckResult:
     """Mud off, the drive escapes the two easier typical pits and fails the hardest training pit. Mud on,
     a drum spinning at full slip digs in (slip sinkage). The check is about the soil, so it spins the
-    drum with the drive at the top of its documented range (60 % of the weight): a weaker, torque-limited
-    drive (the fitted world's 31.6 %) stalls on the mu 0.35 wall below full slip and digs less, which is
-    what such a drive does, and is reported beside it."""
+    drum with the drive at the top of its documented range (60 % of the weight), and reports the fitted
+    world's own, torque-limited drive beside it (31.6 %: on this pit's wet bottom about the adhesion
+    limit of the sunk drum, so it spins and digs too)."""
     rigid = straight_climbs(params.replace(mud=False), [get_scenario(i) for i in RIGID_ESCAPES + RIGID_FAILS])
     expect = [True] * len(RIGID_ESCAPES) + [False] * len(RIGID_FAILS)
     rigid_ok = all(r["escaped"] == e for r, e in zip(rigid, expect, strict=True))
