@@ -59,7 +59,7 @@ def main() -> None:
         centre, axle, vel, omega = model._slices_world(geometry, s, frames, pos_r, twist[3:], twist[:3])
         spin = s.spin[jnp.asarray(geometry.layout.wheel)]
         c = contact_forces(
-            vehicle, geometry, terrain.surface, centre, axle, vel, omega, spin, mu, s.soil, tuning
+            vehicle, geometry, terrain.surface, centre, axle, vel, omega, spin, mu, s.soil_view, tuning
         )
         load = jnp.maximum(c.normal_force, 1e-6)
         slope = terrain.surface.height_and_gradient(c.point[:2].T)[1][:, 1]

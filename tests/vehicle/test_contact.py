@@ -33,8 +33,9 @@ def test_bekker_normal_force_by_hand():
     )
 
 
-def _flat_contact(params, depth, soil_map, velocity=None, spin=None, mu=0.5):
-    """Every slice of the layout at total sinkage ``depth`` over flat ground, on the rut map ``soil_map``."""
+def _flat_contact(params, depth, soil_view, velocity=None, spin=None, mu=0.5):
+    """Every slice of the layout at total sinkage ``depth`` over flat ground, with the view of the rut map
+    ``soil_view``."""
     lay = contact_layout(params)
     e = lay.wheel.size
     centre = jnp.stack([jnp.zeros(e), jnp.zeros(e), jnp.asarray(lay.radius - depth, jnp.float32)])
@@ -48,7 +49,7 @@ def _flat_contact(params, depth, soil_map, velocity=None, spin=None, mu=0.5):
         jnp.zeros((3, e)),
         jnp.zeros(e) if spin is None else spin,
         jnp.full(e, mu),
-        soil_map,
+        soil_view,
     )
 
 
@@ -59,7 +60,7 @@ def test_no_load_and_no_resistance_above_a_deeper_rut():
     lay = contact_layout(P)
     e = lay.wheel.size
     vel = jnp.tile(jnp.array([[1.0], [0.0], [0.0]]), (1, e))
-    rut = jnp.full((soil.NY, soil.NX), 0.4, jnp.float32)
+    rut = soil.virgin_view(e).at[soil.FLOOR].set(0.4)  # pressed to 40 cm all around, nothing dug
     c = _flat_contact(P, 0.2, rut, velocity=vel, spin=jnp.asarray(1.0 / lay.radius, jnp.float32))
     assert np.all(np.asarray(c.normal_force) == 0.0) and np.all(np.asarray(c.resistance) == 0.0)
     np.testing.assert_array_equal(np.asarray(c.force), 0.0)
@@ -96,7 +97,7 @@ def test_tangential_force_never_leaves_the_friction_circle(mud):
             omega,
             spin,
             mu,
-            soil.empty_soil_map(),
+            soil.virgin_view(e),
         )
         ft = np.linalg.norm(np.asarray(c.tangential_force), axis=0)
         assert np.all(ft <= np.asarray(mu * c.normal_force) * (1 + 1e-5) + 1e-3)
@@ -130,7 +131,7 @@ def test_contact_forces_jit_and_vmap():
                     jnp.zeros((3, e)),
                     jnp.zeros(e),
                     jnp.full(e, 0.5),
-                    soil.empty_soil_map(),
+                    soil.virgin_view(e),
                 ).normal_force
             )
         )
@@ -189,13 +190,13 @@ def test_rim_sweep_reports_about_2cm_and_the_flat_ground_force():
             jnp.zeros((3, e)),
             jnp.zeros(e),
             jnp.full(e, 0.52),
-            soil.empty_soil_map(),
+            soil.virgin_view(e),
         )
 
     out = jax.vmap(one, in_axes=(1, 1))(centre, axle)
     sinkage = np.asarray(out.sinkage)[:, drum]
     fn = np.asarray(out.normal_force)[:, drum].sum(1)
-    flat = _flat_contact(P, 0.02, soil.empty_soil_map())
+    flat = _flat_contact(P, 0.02, soil.virgin_view(e))
     fn_flat = float(np.asarray(flat.normal_force)[drum].sum())
     assert sinkage.shape == (n, drum.sum())
     assert sinkage.min() >= 0.017 and sinkage.max() <= 0.02 + 1e-5

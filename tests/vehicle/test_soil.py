@@ -22,11 +22,11 @@ CELL_Y = soil.ORIGIN_XY[1] + (np.arange(soil.NY) + 0.5) * soil.CELL_M
 
 
 def pressed(depth, where=lambda x, y: np.ones_like(x, bool), dug=0.0):
-    """A rut map pressed to ``depth`` (and dug to ``dug``) on the cells whose centres satisfy ``where``,
-    virgin elsewhere."""
+    """A rut map dug to ``dug`` and its column pressed ``depth`` below that (its floor at ``dug + depth``)
+    on the cells whose centres satisfy ``where``, virgin elsewhere."""
     x, y = np.meshgrid(CELL_X, CELL_Y)
     inside = where(x, y)[..., None]
-    return jnp.asarray(np.where(inside, [depth, dug], 0.0), jnp.float32)
+    return jnp.asarray(np.where(inside, [dug + depth, dug], 0.0), jnp.float32)
 
 
 def bekker_load(z, wheel):
@@ -42,7 +42,8 @@ def bekker_resistance(z, wheel):
 
 def contact(depth, soil_map, velocity=(0.0, 0.0, 0.0), rolling=True):
     """Every slice at (0, 0), sunk ``depth`` into flat ground, heading +x (axle +y), moving at
-    ``velocity``; its wheel spinning at the rolling speed of its forward motion (no slip) if ``rolling``."""
+    ``velocity``, with its view of ``soil_map`` from there; its wheel spinning at the rolling speed of its
+    forward motion (no slip) if ``rolling``."""
     centre = jnp.stack([jnp.zeros(E), jnp.zeros(E), jnp.asarray(LAYOUT.radius - depth, jnp.float32)])
     vel = jnp.tile(jnp.asarray(velocity, jnp.float32)[:, None], (1, E))
     spin = jnp.asarray(velocity[0] / LAYOUT.radius if rolling else np.zeros(E), jnp.float32)
@@ -56,7 +57,14 @@ def contact(depth, soil_map, velocity=(0.0, 0.0, 0.0), rolling=True):
         jnp.zeros((3, E)),
         spin,
         jnp.full(E, 0.5),
-        soil_map,
+        soil.soil_view(
+            soil_map,
+            jnp.zeros((2, E)),
+            jnp.tile(jnp.array([[1.0], [0.0]]), (1, E)),
+            jnp.tile(jnp.array([[0.0], [1.0]]), (1, E)),
+            LAYOUT.patch_length,
+            LAYOUT.slice_width,
+        ),
     )
 
 
@@ -113,13 +121,14 @@ def test_reversing_into_its_own_rut_gets_no_forward_push():
 def test_a_dug_hole_carries_the_drum_at_its_floor_and_its_wall_resists():
     """A drum that has spun in place dug its column 3 z0 deep (Lyasko's full slip, 4 z0 in all) and
     pressed it z0 = 9 cm below that. At 36 cm it carries the load that pressed it, as at 9 cm on virgin
-    soil: dug soil is gone, not compacted. Digging deeper under it only lowers what it carries (were the
-    hole recorded as pressed to 36 cm, deepening it would lift the drum out). Driving on out of the hole
+    soil: dug soil is gone, not compacted. Digging 3 cm deeper under it cuts into the pressed soil (the
+    floor stays at 36 cm) and only lowers what it carries (were the hole recorded as pressed to 36 cm,
+    deepening it would lift the drum out). Driving on out of the hole
     into undug soil pays Bekker's resistance of the whole 36 cm: 0.38 of the load."""
     hole = pressed(0.09, lambda x, y: x < 0.1, dug=0.27)
     c = contact(0.36, hole, velocity=(0.3, 0.0, 0.0))
     np.testing.assert_allclose(np.asarray(c.normal_force)[DRUM], bekker_load(0.09, DRUM), rtol=1e-4)
-    deeper = contact(0.36, pressed(0.09, lambda x, y: x < 0.1, dug=0.30))
+    deeper = contact(0.36, pressed(0.06, lambda x, y: x < 0.1, dug=0.30))
     assert np.all(np.asarray(deeper.normal_force)[DRUM] < np.asarray(c.normal_force)[DRUM])
     load = bekker_load(0.09, DRUM)
     resistance = load * 3 / ((3 - N) * (N + 1)) * np.sqrt(0.36 / (2 * LAYOUT.radius[DRUM]))
@@ -195,7 +204,7 @@ def test_the_map_keeps_the_deepest_press_and_dig_and_drops_what_falls_off_it():
     points = jnp.asarray([[[0.03], [50.0]], [[0.03], [0.0]]], jnp.float32)  # (2, E=2, K=1): on, off the map
     m = soil.press_soil(m, points, jnp.asarray([[0.2, 0.3], [0.05, 0.1]], jnp.float32))
     m = soil.press_soil(m, points, jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32))  # deeper dig only
-    assert float(m[..., soil.PRESSED].max()) == pytest.approx(0.2)
+    assert float(m[..., soil.FLOOR].max()) == pytest.approx(0.2)
     assert float(m[..., soil.DUG].max()) == pytest.approx(0.07)
     assert int((m > 0).any(-1).sum()) == 1
     at = jnp.asarray([[0.05, 100.0], [0.05, 0.0]], jnp.float32)  # the cell's centre, and off the map

@@ -7,10 +7,10 @@ Each drum slice and tyre slice is a thin disc. Per slice and sub-step:
 2. local ground frame from the normal and the axle: longitudinal t = axle x n, lateral l = n x t;
 3. velocity of the contact point decomposed into normal, longitudinal and lateral parts; longitudinal
    slip against the rolling speed omega R, lateral slip, both regularised below ``v_eps``;
-4. the soil under the slice, from the machine's rut map (:mod:`mudpit.vehicle.soil`): how deep it has
-   been pressed and how deep it has been dug, read at the contact point, one cell beyond the patch's
-   leading and trailing edges and beyond its two sides; the slice sinks into its column of soil by its
-   sinkage less the dug depth;
+4. the soil under the slice, from its view of the machine's rut map (:mod:`mudpit.vehicle.soil`, read
+   once per control step): how deep it has been pressed and how deep it has been dug, at the contact
+   point, one cell beyond the patch's leading and trailing edges and beyond its two sides; the slice
+   sinks into its column of soil by its sinkage less the dug depth;
 5. normal force: Bekker pressure-sinkage of a rigid wheel, on the virgin curve where the slice sinks
    into its column deeper than it was pressed and on the elastic reload line above that
    (:func:`soil_normal_force`), plus damping,
@@ -45,7 +45,7 @@ import numpy as np
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle.geometry import ContactLayout, VehicleGeometry
 from mudpit.vehicle.params import G, VehicleParams
-from mudpit.vehicle.soil import CELL_M, soil_depth_at
+from mudpit.vehicle.soil import AHEAD, BEHIND, LEFT, RIGHT, UNDER
 from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
 
 
@@ -247,7 +247,6 @@ class ContactOutput:
     slip: jax.Array  # (E,) longitudinal slip ratio (omega R - v_x)/v_ref, traction positive
     slip_angle_tan: jax.Array  # (E,) tan of the slip angle, v_y / max(|v_x|, v_eps)
     sinkage: jax.Array  # (E,) depth of the lowest point below the original surface (m)
-    soil_under: jax.Array  # (2, E) the rut map's (pressed, dug) at the contact point (m)
     dig_target: jax.Array  # (E,) dug depth the slip-sinkage digs the soil under the slice towards (m)
     dig_rate: jax.Array  # (E,) 1/s, how fast it digs there (as fast as the tread moves soil)
     in_contact: jax.Array  # (E,) bool
@@ -376,7 +375,7 @@ def contact_forces(
     omega: jax.Array,
     spin: jax.Array,
     mu: jax.Array,
-    soil: jax.Array,
+    soil_view: jax.Array,
     tuning: VehicleTuning | None = None,
 ) -> ContactOutput:
     """Forces of every slice.
@@ -386,8 +385,8 @@ def contact_forces(
 
     centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
     and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
-    positive); mu: mu_eff per slice; soil: the machine's rut map (:mod:`mudpit.vehicle.soil`; not read
-    with the mud model off). ``geometry`` is ``vehicle_geometry(params)``; ``tuning`` the soil knobs
+    positive); mu: mu_eff per slice; soil_view: (2, 5, E) each slice's view of the machine's rut map
+    (:func:`mudpit.vehicle.soil.soil_view`; not read with the mud model off). ``geometry`` is ``vehicle_geometry(params)``; ``tuning`` the soil knobs
     (default: those of ``params``).
     """
     layout = geometry.layout
@@ -404,30 +403,24 @@ def contact_forces(
     v = velocity + cross3(omega, p - centre)
     v_n, v_x, v_y = dot3(v, n), dot3(v, t), dot3(v, lat)
 
-    # The rut map at the contact point and one cell beyond the patch ahead, behind, left and right (one
-    # gather for all five), each as (pressed, dug). Normal force: on the virgin curve or the reload line
-    # of the column under the slice, into which it sinks by its sinkage less the dug depth.
+    # The slice's view of the rut map (under it, and one cell beyond its patch ahead, behind, left and
+    # right), each as (floor, dug): the column there starts at the dug depth and has been pressed
+    # floor - dug into it. Normal force: on the virgin curve or the reload line of the column under
+    # the slice, into which it reaches by its sinkage less the dug depth.
     static = layout.static_load
     if params.mud:
-        reach_t = 0.5 * layout.patch_length + CELL_M
-        reach_l = 0.5 * layout.slice_width + CELL_M
-        xy, t_xy, l_xy = p[:2], t[:2], lat[:2]
-        probes = jnp.stack(
-            [xy, xy + reach_t * t_xy, xy - reach_t * t_xy, xy + reach_l * l_xy, xy - reach_l * l_xy], axis=1
-        )
-        pressed, dug = soil_depth_at(soil, probes)  # (5, E) each
-        under = jnp.stack([pressed[0], dug[0]])
+        floor, dug = soil_view[0], soil_view[1]  # (5, E) each
+        pressed = jnp.maximum(floor - dug, 0.0)
         into = jnp.maximum(sinkage - dug, 0.0)  # (5, E): how deep the slice reaches into each column
         tuning = vehicle_tuning(params) if tuning is None else tuning
         scale = soil_moduli_scale(params, tuning, mu, depth_fraction(surface, p[2] + overlap))
         f_elastic = soil_normal_force(
-            params, into[0], pressed[0], layout.slice_width, layout.wheel_width, layout.radius, scale
+            params, into[UNDER], pressed[UNDER], layout.slice_width, layout.wheel_width, layout.radius, scale
         )
         # Secant stiffness at the static load scales as moduli_scale^(1/(n + 1/2)); damping as its root.
         k_eff = soil_stiffness_at_static_load(params, layout) * scale ** (1.0 / (params.soil.n + 0.5))
         zeta = params.soil.damping_ratio
     else:
-        under = jnp.zeros((2, *sinkage.shape), sinkage.dtype)
         k_eff = np.where(
             layout.wheel == 0,
             params.rigid.drum_stiffness_npm / params.drum_slices,
@@ -467,9 +460,9 @@ def contact_forces(
             rut_compaction_resistance(
                 params, compaction_resistance(params, f_n, into[k], radius), into[k], pressed[k]
             )
-            for k in (1, 2)
+            for k in (AHEAD, BEHIND)
         )
-        face_left, face_right = (sinkage - pressed[k] - dug[k] for k in (3, 4))
+        face_left, face_right = (sinkage - floor[k] for k in (LEFT, RIGHT))
         b_left = bulldozing_resistance(params, face_left, submerged_chord(face_left, radius))
         b_right = bulldozing_resistance(params, face_right, submerged_chord(face_right, radius))
     else:
@@ -500,7 +493,6 @@ def contact_forces(
         slip=slip,
         slip_angle_tan=v_y / jnp.maximum(jnp.abs(v_x), tr.v_eps_mps),
         sinkage=sinkage,
-        soil_under=under,
         dig_target=dig_target,
         dig_rate=dig_rate,
         in_contact=in_contact,

@@ -78,9 +78,11 @@ class VehicleState:
     psi_rate: jax.Array
     spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
     drive_ref: jax.Array  # () drive speed reference after the pump's slew limit (m/s)
-    rut: jax.Array  # (2, E) the rut map's (pressed, dug) under each slice after its last press (m)
-    # (NY, NX, 2) the rut map (mudpit.vehicle.soil); None in a stored start (stamp_soil rebuilds it)
+    # (NY, NX, 2) the rut map (mudpit.vehicle.soil), touched once per control step; None in a stored
+    # start (stamp_soil rebuilds it) and inside a step's sub-steps
     soil: jax.Array | None
+    soil_view: jax.Array  # (2, 5, E) each slice's view of the map, read at the last control step's end
+    rut: jax.Array  # (2, E) (floor, dug) each slice has pressed and dug in this control step so far (m)
     spool: jax.Array  # () valve spool position in [-1, 1]
     p_a: jax.Array  # () line A pressure (Pa)
     p_b: jax.Array  # () line B pressure (Pa)
@@ -252,7 +254,7 @@ def _substep(
         omega_slices,
         spin_slices,
         inputs.mu,
-        s.soil,
+        s.soil_view.at[:, soil_map.UNDER].max(s.rut),
         inputs.tuning,
     )
 
@@ -307,7 +309,7 @@ def _substep(
     )
     spin = s.spin + spin_delta
 
-    soil, rut = _press_soil(params, layout, s.soil, c, dt)
+    rut = _press_soil(params, layout, s, c, dt)
 
     spool, p_a, p_b = hydraulics.hydraulics_step(
         params.steering,
@@ -331,8 +333,9 @@ def _substep(
         psi_rate=u_new[7],
         spin=spin,
         drive_ref=drive_ref,
+        soil=s.soil,
+        soil_view=s.soil_view,
         rut=rut,
-        soil=soil,
         spool=spool,
         p_a=p_a,
         p_b=p_b,
@@ -342,29 +345,39 @@ def _substep(
     return new, c
 
 
-def _press_soil(params: VehicleParams, layout, soil, c, dt):
-    """(map, per-slice (pressed, dug)) after every slice has pressed its footprint's soil column to its
-    reach into it and, where it slips, dug it towards its slip-sinkage depth
-    (:func:`mudpit.vehicle.contact.slip_dig_depth`): an exact exponential approach from the depth dug
-    under it so far, as fast as the tread moves soil. Only the digging slices write a dug depth, so a
-    rolling wheel does not carry a hole along. The rut stays where it was made; the wheel leaves it.
+def _press_soil(params: VehicleParams, layout, s: VehicleState, c, dt):
+    """What each slice has pressed and dug in this control step after one more sub-step, (2, E) (floor,
+    dug): its floor deepened to its sinkage, and, where it slips, the soil under it dug towards its
+    slip-sinkage depth (:func:`mudpit.vehicle.contact.slip_dig_depth`): an exact exponential approach
+    from the depth dug under it so far, as fast as the tread moves soil. Only the digging slices dig,
+    so a rolling wheel does not carry a hole along; the rut stays where it was made (:func:`step`
+    presses it into the map), and the wheel leaves it.
 
-    Only finite depths are written, pressed down to the slice's radius and pressed plus dug to it
-    (deeper would bury the axle, outside what a disc under the original surface models), so the map
-    stays finite and bounded whatever a sub-step does: step's non-finite guard can leave it out."""
+    Only finite depths are kept, the floor no deeper than the slice's radius and the dug depth no
+    deeper than the floor (deeper would bury the axle, outside what a disc under the original surface
+    models), so the map stays finite and bounded whatever a sub-step does: step's non-finite guard can
+    leave it out."""
     if not params.mud:
-        return soil, c.soil_under
-    pressed_now, dug_now = c.soil_under[0], c.soil_under[1]
+        return s.rut
+    dug_now = jnp.maximum(s.soil_view[1, soil_map.UNDER], s.rut[1])
+    reach = jnp.clip(c.sinkage, 0.0, layout.radius)
     digging = c.dig_target > dug_now
-    dug = jnp.where(digging, c.dig_target + (dug_now - c.dig_target) * jnp.exp(-dt * c.dig_rate), 0.0)
-    pressed = jnp.clip(c.sinkage - dug_now, 0.0, layout.radius)
-    dug = jnp.clip(dug, 0.0, layout.radius - pressed)
-    depths = jnp.stack([pressed, dug])
-    depths = jnp.where(jnp.isfinite(depths), depths, 0.0)
-    points = soil_map.footprint_points(
-        c.point[:2], c.frame[0, :2], c.frame[1, :2], layout.patch_length, layout.slice_width
-    )
-    return soil_map.press_soil(soil, points, depths), jnp.maximum(c.soil_under, depths)
+    dug = c.dig_target + (dug_now - c.dig_target) * jnp.exp(-dt * c.dig_rate)
+    depths = jnp.stack([reach, jnp.where(digging, jnp.minimum(dug, reach), 0.0)])
+    return jnp.maximum(s.rut, jnp.where(jnp.isfinite(depths), depths, 0.0))
+
+
+def _soil_after_step(params: VehicleParams, layout, soil, rut, point, frame):
+    """The map with each slice's footprint (its patch at contact point ``point`` (3, E), axes ``frame``
+    (2, 3, E): t, l) pressed and dug to ``rut`` (2, E), and each slice's view of it from there: one
+    scatter and one gather for the whole control step."""
+    if not params.mud:
+        return soil, soil_map.virgin_view(layout.wheel.size, rut.dtype)
+    along, across = frame[0, :2], frame[1, :2]
+    footprint = soil_map.footprint_points(point[:2], along, across, layout.patch_length, layout.slice_width)
+    soil = soil_map.press_soil(soil, footprint, rut)
+    view = soil_map.soil_view(soil, point[:2], along, across, layout.patch_length, layout.slice_width)
+    return soil, view
 
 
 def _replace(s: VehicleState, **kw) -> VehicleState:
@@ -443,10 +456,10 @@ def step(
     ``tuning`` replaces the calibration knobs of ``params`` (default: ``vehicle_tuning(params)``).
 
     A NaN/Inf command or a sub-step that turns the state non-finite sets ``state.nonfinite`` and holds
-    the last finite state, so nothing non-finite ever propagates. The rut map is left out of that
-    guard: only finite, bounded depths are ever written into it (:func:`_press_soil`), so it needs no
-    check, and holding it would copy the whole map every control step. After a discarded step it keeps
-    the (finite) ruts the discarded sub-steps pressed.
+    the last finite state, so nothing non-finite ever propagates. The rut map is touched once, at the
+    step's end: what every slice pressed and dug in the step (finite and bounded, :func:`_press_soil`)
+    is pressed into it under the slice's patch, and each slice's view of it is read back for the next
+    step (:mod:`mudpit.vehicle.soil`). A discarded step presses nothing.
     """
     for name in ("steering_wheel_deg", "speed_mps"):
         shape = jnp.shape(getattr(command, name))
@@ -471,17 +484,29 @@ def step(
     def body(s, _):
         return _substep(params, geometry, terrain.surface, inputs, safe, s)[0], None
 
-    state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
-    state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
-    # Checked once per control step: a step that went non-finite anywhere is discarded whole.
+    # The sub-steps read the slices' views, not the map (carrying it through them would cost a copy a
+    # sub-step); they start with nothing pressed in this step.
     soil = state.soil
-    state, start = _replace(state, soil=None), _replace(start, soil=None)
+    start = _replace(start, soil=None)
+    state = _replace(start, rut=jnp.zeros_like(start.rut))
+    state, _ = jax.lax.scan(body, state, None, length=params.substeps - 1)
+    state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
+    # Checked once per control step: a step that went non-finite anywhere is discarded whole, and
+    # presses nothing into the map.
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
     )
     state = jax.tree.map(lambda new, old: jnp.where(finite, new, old), state, start)
-    state = _replace(state, soil=soil, nonfinite=start.nonfinite | ~finite)
     c = jax.tree.map(lambda x: jnp.where(finite, x, jnp.zeros_like(x)), c)
+    rut = jnp.where(finite, state.rut, 0.0)
+    soil, view = _soil_after_step(params, geometry.layout, soil, rut, c.point, c.frame)
+    state = _replace(
+        state,
+        soil=soil,
+        soil_view=jnp.where(finite, view, start.soil_view),
+        rut=jnp.zeros_like(rut),
+        nonfinite=start.nonfinite | ~finite,
+    )
     return state, sensors(params, geometry, state, c, mu, terrain)
 
 
@@ -537,8 +562,9 @@ def initial_pose_state(
         psi_rate=zero,
         spin=jnp.zeros(3),
         drive_ref=zero,
-        rut=jnp.zeros((2, geometry.layout.wheel.size)),
         soil=soil_map.empty_soil_map(),
+        soil_view=soil_map.virgin_view(geometry.layout.wheel.size),
+        rut=jnp.zeros((2, geometry.layout.wheel.size)),
         spool=zero,
         # Both lines pre-charged to half the supply pressure: the locked, balanced state at rest.
         p_a=jnp.float32(0.5 * params.steering.supply_pressure_pa),
@@ -549,25 +575,30 @@ def initial_pose_state(
 
 
 def stamp_soil(params: VehicleParams, surface, state: VehicleState) -> VehicleState:
-    """``state`` with its rut map rebuilt from its per-slice ruts: virgin soil with each slice's
-    footprint, at its contact point in this pose, pressed and dug to ``state.rut``. A settled start stored
-    without its map (one per scenario and heading; :mod:`mudpit.env.params`) is reset this way: for a
-    machine at rest it is the map the settling left under it."""
+    """``state`` with its rut map rebuilt from the soil under its slices: virgin soil with each slice's
+    footprint, at its contact point in this pose, pressed and dug to its view's ``UNDER`` probe, and
+    the view read back from it. A settled start stored without its map (one per scenario and heading;
+    :mod:`mudpit.env.params`) is reset this way: for a machine at rest it is the map the settling left
+    under it."""
     geometry = vehicle_geometry(params)
     layout = geometry.layout
-    soil = soil_map.empty_soil_map()
     if not params.mud:
-        return _replace(state, soil=soil)
+        return _replace(state, soil=soil_map.empty_soil_map())
     frames, pos_r = _joint_frames(geometry, state)
     zero = jnp.zeros(3)
     centre, axle, _, _ = _slices_world(geometry, state, frames, pos_r, zero, zero)
     point, _, grad = deepest_disc_point(surface, centre, axle, jnp.asarray(layout.radius, centre.dtype))
     n = unit3(jnp.stack([-grad[0], -grad[1], jnp.ones_like(grad[0])]))
     t = unit3(cross3(axle, n))
-    points = soil_map.footprint_points(
-        point[:2], t[:2], cross3(n, t)[:2], layout.patch_length, layout.slice_width
+    soil, view = _soil_after_step(
+        params,
+        layout,
+        soil_map.empty_soil_map(),
+        state.soil_view[:, soil_map.UNDER],
+        point,
+        jnp.stack([t, cross3(n, t)]),
     )
-    return _replace(state, soil=soil_map.press_soil(soil, points, state.rut))
+    return _replace(state, soil=soil, soil_view=view)
 
 
 def settle(

@@ -6,14 +6,18 @@ a rigid-wheel slice model needs (docs/design.md §3, "The rut is a place"):
 * **Kept.** SCM's two numbers per grid node: how far the surface has gone down for good, and the
   yield pressure its soil has been loaded to (SCM's ``sigma_yield``). SCM tries sigma = K_e (z -
   z_plastic) and, where that exceeds the node's yield pressure, yields along Bekker and moves
-  z_plastic down; a wheel re-travelling a rut rides the elastic reload line. Here a node keeps
-  *pressed*, the deepest sinkage into its soil column so far (its yield load is Bekker's load there,
-  :func:`mudpit.vehicle.contact.soil_normal_force`), and *dug*, how deep slip has excavated it: soil
-  the tread carried away, which lowers the column without compacting it (Lyasko's slip-sinkage). A
-  slice at sinkage z below the original surface sinks z - dug into its node's column. Pressed and dug
-  must be apart: a hole dug by a spinning drum, recorded as pressed, would yield only at Bekker's load
-  of its whole depth (8 times the drum's weight at 4 z0), so deepening it under the drum would push
-  the drum up and out of it.
+  z_plastic down; a wheel re-travelling a rut rides the elastic reload line. Here a node keeps its
+  *floor*, the deepest any slice has reached below the original surface there, and its *dug* depth,
+  how deep slip has excavated it: soil the tread carried away, which lowers the column without
+  compacting it (Lyasko's slip-sinkage). The column under a node starts at the dug depth and has been
+  pressed floor - dug into (its yield load is Bekker's load of that sinkage,
+  :func:`mudpit.vehicle.contact.soil_normal_force`); a slice at sinkage z below the original surface
+  reaches z - dug into it. Pressed and dug must be apart: a hole dug by a spinning drum, recorded as
+  pressed, would yield only at Bekker's load of its whole depth (8 times the drum's weight at 4 z0),
+  so deepening it under the drum would push the drum up and out of it. Both numbers only deepen, so
+  every write is a maximum and a write order does not matter; a dig lowers the column's top into
+  its compacted part without moving the floor, and the floor never lies deeper than the radius of
+  the slice that pressed it (deeper would bury its axle, outside a disc's model).
 * **Left out.** SCM's ray casting against meshes and its per-node Janosi-Hanamoto shear (traction here
   is the paper's adhesion law, docs/design.md §3); its bulldozing by erosion (moving soil to the rut's
   sides and smoothing it at an angle of repose), which needs flood fills and a variable-size domain:
@@ -23,14 +27,21 @@ a rigid-wheel slice model needs (docs/design.md §3, "The rut is a place"):
   compaction resistance as the work of deepening the rut, paid only where a slice advances into soil
   shallower than its own sinkage (:func:`mudpit.vehicle.contact.rut_compaction_resistance`).
 
-The map: (pressed, dug) (m, >= 0) on square cells of :data:`CELL_M` over the fixed world rectangle
+The map: (floor, dug) (m, >= 0) on square cells of :data:`CELL_M` over the fixed world rectangle
 |x| <= :data:`HALF_X_M`, |y| <= :data:`HALF_Y_M`, which holds every scenario's pit (a_m <= 5.49 m,
 b_m <= 5.0 m, centred at the origin) plus :data:`MARGIN_M`. Outside it the soil is virgin: reads give 0
 and writes are dropped, so the validation planes (long manoeuvres far from the origin) run as before
 on undisturbed soil. 120 x 110 cells of two float32: 105,600 bytes per machine (108 MB for 1024
-machines). Per sub-step the map is only gathered at a few points per slice (both numbers of a cell in
-one row) and scattered once (a scatter-max of every slice's footprint), so XLA updates it in place;
-nothing operates on the whole map.
+machines).
+
+The map is touched once per control step, not per physics sub-step (:func:`mudpit.vehicle.model.step`):
+each slice's footprint is pressed into it at the step's end (one scatter-max over all slices), and each
+slice's *view* of it is read back (:func:`soil_view`): the soil under its contact point and one cell
+beyond its patch ahead, behind and to either side. The sub-steps read only their views and keep what
+each slice presses and digs in the step beside it. A slice travels at most 0.15 m (1.5 cells) in a
+0.1 s step at the machine's top speed, inside the cell of read-ahead, so a view is never read beyond
+the soil it describes; the map's gathers and scatter, done every sub-step, cost 2.6 times the
+simulator's time without them (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -64,12 +75,20 @@ FOOTPRINT_ACROSS = 3
 
 
 #: The map's two numbers per cell, in its last axis.
-PRESSED, DUG = 0, 1
+FLOOR, DUG = 0, 1
+#: The probes of a slice's view, in this order: under its contact point, one cell beyond its patch
+#: ahead (+t), behind (-t), to its left (+l) and to its right (-l).
+UNDER, AHEAD, BEHIND, LEFT, RIGHT = range(5)
 
 
 def empty_soil_map(dtype=jnp.float32) -> jax.Array:
-    """Virgin soil: nothing pressed or dug, (NY, NX, 2)."""
+    """Virgin soil: nothing pressed or dug, (NY, NX, 2) (floor, dug)."""
     return jnp.zeros((NY, NX, 2), dtype)
+
+
+def virgin_view(n_slices: int, dtype=jnp.float32) -> jax.Array:
+    """The view of ``n_slices`` slices on virgin soil, (2, 5, n_slices) (:func:`soil_view`)."""
+    return jnp.zeros((2, 5, n_slices), dtype)
 
 
 def _cell_index(ix, iy):
@@ -80,7 +99,7 @@ def _cell_index(ix, iy):
 
 
 def soil_depth_at(soil: jax.Array, xy: jax.Array) -> jax.Array:
-    """(pressed, dug) at world points ``xy`` (2, ...), as (2, ...): bilinear through the cell centres
+    """(floor, dug) at world points ``xy`` (2, ...), as (2, ...): bilinear through the cell centres
     (continuous, so a force read from it does not jump as a point crosses a cell edge); 0 off the map."""
     u = (xy[0] - ORIGIN_XY[0]) / CELL_M - 0.5
     v = (xy[1] - ORIGIN_XY[1]) / CELL_M - 0.5
@@ -112,10 +131,26 @@ def footprint_points(centre_xy, along_xy, across_xy, length, width):
 
 def press_soil(soil: jax.Array, points_xy: jax.Array, depths: jax.Array) -> jax.Array:
     """The map after pressing and digging the cells under ``points_xy`` (2, E, K) to at least
-    ``depths`` (2, E): (pressed, dug) of each slice. One scatter-max (both numbers only deepen), points
+    ``depths`` (2, E): (floor, dug) of each slice. One scatter-max (both numbers only deepen), points
     off the map dropped. ``depths`` must be finite."""
     ix = jnp.floor((points_xy[0] - ORIGIN_XY[0]) / CELL_M).astype(jnp.int32)
     iy = jnp.floor((points_xy[1] - ORIGIN_XY[1]) / CELL_M).astype(jnp.int32)
     values = jnp.broadcast_to(depths.T[:, None, :], (*ix.shape, 2))
     rows = soil.reshape(-1, 2).at[_cell_index(ix, iy).reshape(-1)].max(values.reshape(-1, 2), mode="drop")
     return rows.reshape(soil.shape)
+
+
+def probe_points(point_xy, along_xy, across_xy, length, width):
+    """The world points (2, 5, E) of each slice's view, in the order UNDER, AHEAD, BEHIND, LEFT, RIGHT:
+    its contact point ``point_xy`` (2, E), and one cell beyond its patch (``length`` x ``width``, (E,))
+    along the horizontal parts of its longitudinal and lateral axes ``along_xy``, ``across_xy`` (2, E)."""
+    reach_t = (0.5 * np.asarray(length) + CELL_M) * along_xy
+    reach_l = (0.5 * np.asarray(width) + CELL_M) * across_xy
+    return jnp.stack(
+        [point_xy, point_xy + reach_t, point_xy - reach_t, point_xy + reach_l, point_xy - reach_l], axis=1
+    )
+
+
+def soil_view(soil: jax.Array, point_xy, along_xy, across_xy, length, width) -> jax.Array:
+    """Each slice's view of the map, (2, 5, E): (floor, dug) at its :func:`probe_points`."""
+    return soil_depth_at(soil, probe_points(point_xy, along_xy, across_xy, length, width))
