@@ -82,7 +82,7 @@ def main() -> None:
             "rear_y": pos_r[1],
         }
 
-    state = model.stamp_soil(vehicle, terrain.surface, jax.tree.map(lambda x: x[0, 0], params.start_state))
+    state = model.start_on_soil(jax.tree.map(lambda x: x[0, 0], params.start_state))
     print(f"{args.scenario}, preset {args.preset}, start {config.start_pose}")
     print(
         f"drum drive limit {drum_limit_n / 1e3:.1f} kN at the ground; forces in kN, D = drum, R = rear axle"

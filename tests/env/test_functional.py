@@ -1,6 +1,7 @@
 """The functional (gymnax) environment: reset, observation ranges, termination vs truncation, seeds,
 bad input, info, and the gymnax interface."""
 
+import dataclasses
 import math
 
 import jax
@@ -337,3 +338,33 @@ def test_progress_cannot_be_farmed_by_rocking(params, jreset, jstep):
     assert progress.sum() == pytest.approx(params.config.k_p * (r_final - r0), abs=1e-3)
     # the forward legs alone paid several units more; the reverse legs took exactly that back
     assert progress[progress > 0].sum() > progress.sum() + 3.0
+
+
+def test_a_reset_onto_the_machines_own_map_is_virgin_soil(env, params, jstep):
+    """A reset reuses the machine's rut map in a new epoch instead of clearing it: after an episode has
+    rutted the pit, the reset machine steps exactly as one on a fresh map, and the old ruts are still
+    in the map, in the old epoch. gymnax's auto-reset (``env.step`` at ``done``) resets that way."""
+    scenario = SCENARIOS.index(MEDIUM)
+    _, used = reset_to(params, scenario, 0)
+    used, _ = run(jstep, params, used, [[0.6, 1.0]] * 30)
+    old_map = np.asarray(used.vehicle.soil)
+    assert (old_map[..., 0] > 0.05).sum() > 50  # the drum and tyres have rutted the pit
+    _, fresh = reset_to(params, scenario, 0)
+    _, again = reset_to(params, scenario, 0, previous=used)
+    assert float(again.vehicle.soil_epoch) == float(used.vehicle.soil_epoch) + 1
+    np.testing.assert_array_equal(np.asarray(again.vehicle.soil), old_map)
+    actions = [[-0.4, 1.0]] * 10
+    for (o_fresh, r_fresh, _), (o_again, r_again, _) in zip(
+        run(jstep, params, fresh, actions)[1], run(jstep, params, again, actions)[1], strict=True
+    ):
+        np.testing.assert_array_equal(o_again, o_fresh)
+        assert r_again == r_fresh
+
+    # the auto-reset: a state whose step ends the episode (it already ran out of time)
+    timed_out = dataclasses.replace(
+        used, reward=dataclasses.replace(used.reward, step=jnp.int32(params.max_steps_in_episode))
+    )
+    _, reset, _, done, _ = env.step(jax.random.PRNGKey(0), timed_out, jnp.zeros(2), params)
+    assert bool(done)
+    assert float(reset.vehicle.soil_epoch) == float(used.vehicle.soil_epoch) + 1
+    assert int(reset.reward.step) == 0

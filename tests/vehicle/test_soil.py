@@ -26,7 +26,7 @@ def pressed(depth, where=lambda x, y: np.ones_like(x, bool), dug=0.0):
     on the cells whose centres satisfy ``where``, virgin elsewhere."""
     x, y = np.meshgrid(CELL_X, CELL_Y)
     inside = where(x, y)[..., None]
-    return jnp.asarray(np.where(inside, [dug + depth, dug], 0.0), jnp.float32)
+    return jnp.asarray(np.where(inside, [dug + depth, dug, 0.0], 0.0), jnp.float32)  # in epoch 0
 
 
 def bekker_load(z, wheel):
@@ -59,6 +59,7 @@ def contact(depth, soil_map, velocity=(0.0, 0.0, 0.0), rolling=True):
         jnp.full(E, 0.5),
         soil.soil_view(
             soil_map,
+            0.0,
             jnp.zeros((2, E)),
             jnp.tile(jnp.array([[1.0], [0.0]]), (1, E)),
             jnp.tile(jnp.array([[0.0], [1.0]]), (1, E)),
@@ -202,13 +203,26 @@ def test_a_sunk_drum_bulldozes_sideways_into_virgin_soil_not_into_its_rut():
 def test_the_map_keeps_the_deepest_press_and_dig_and_drops_what_falls_off_it():
     m = soil.empty_soil_map()
     points = jnp.asarray([[[0.03], [50.0]], [[0.03], [0.0]]], jnp.float32)  # (2, E=2, K=1): on, off the map
-    m = soil.press_soil(m, points, jnp.asarray([[0.2, 0.3], [0.05, 0.1]], jnp.float32))
-    m = soil.press_soil(m, points, jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32))  # deeper dig only
+    m = soil.press_soil(m, points, jnp.asarray([[0.2, 0.3], [0.05, 0.1]], jnp.float32), 0.0)
+    m = soil.press_soil(m, points, jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32), 0.0)  # deeper dig only
     assert float(m[..., soil.FLOOR].max()) == pytest.approx(0.2)
     assert float(m[..., soil.DUG].max()) == pytest.approx(0.07)
-    assert int((m > 0).any(-1).sum()) == 1
+    assert int((m[..., :soil.EPOCH] > 0).any(-1).sum()) == 1
     at = jnp.asarray([[0.05, 100.0], [0.05, 0.0]], jnp.float32)  # the cell's centre, and off the map
-    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(m, at)), [[0.2, 0.0], [0.07, 0.0]])
+    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(m, at, 0.0)), [[0.2, 0.0], [0.07, 0.0]])
+
+
+def test_a_new_epoch_is_virgin_soil_and_presses_from_scratch():
+    """A reset starts a new epoch of the map instead of clearing it: the old rut reads as virgin soil,
+    and a shallower press in the new epoch is what the cell holds, not the old, deeper one."""
+    old = soil.press_soil(
+        soil.empty_soil_map(), jnp.zeros((2, 1, 1)), jnp.asarray([[0.3], [0.1]], jnp.float32), 0.0
+    )
+    at = jnp.asarray([[0.05], [0.05]], jnp.float32)
+    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(old, at, 0.0))[:, 0], [0.3, 0.1])
+    np.testing.assert_array_equal(np.asarray(soil.soil_depth_at(old, at, 1.0)), 0.0)
+    new = soil.press_soil(old, jnp.zeros((2, 1, 1)), jnp.asarray([[0.1], [0.0]], jnp.float32), 1.0)
+    np.testing.assert_allclose(np.asarray(soil.soil_depth_at(new, at, 1.0))[:, 0], [0.1, 0.0])
 
 
 def test_every_pit_of_the_three_sets_fits_on_the_map():

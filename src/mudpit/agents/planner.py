@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from mudpit.env.functional import step_to
+from mudpit.env.functional import select_state, step_to
 
 
 @jax.tree_util.register_dataclass
@@ -84,7 +84,7 @@ class CEMPlanner:
             escaped_at = jnp.where(~done & info["success"], t + 1, escaped_at)
             failed = failed | (~done & info["failure"])
             # A finished rollout is frozen, as an episode is.
-            state = jax.tree.map(lambda new, old: jnp.where(done, old, new), nxt, state)
+            state = select_state(done, state, nxt)
             done = done | info["terminated"]
             return (state, done, escaped_at, peak, failed), None
 

@@ -22,9 +22,16 @@ penalty-free end there; to bootstrap it, read ``info["discount"]`` (or ``info["t
 
 Pass ``params`` explicitly (as rejax and PureJaxRL do); gymnax's ``params=None`` fallback would capture
 the scenario bank in the executable.
+
+The auto-reset is gymnax's with one difference inside the state: an environment that resets keeps its
+rut map and starts a new epoch of it (:func:`reset_to` with ``previous``), where gymnax's would choose
+between two maps leaf by leaf, copying 158 kB per environment at every step. What ``step`` returns is
+what gymnax's would: the reset's observation and a state on virgin soil.
 """
 
 from __future__ import annotations
+
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +50,7 @@ from mudpit.env.mdp import (
     observation,
     outcome,
     reset_to,
+    select_state,
     step_to,
 )
 from mudpit.env.observation import observation_dim, observation_low
@@ -75,6 +83,7 @@ __all__ = [
     "outcome",
     "reset_to",
     "resolve_scenarios",
+    "select_state",
     "step_to",
 ]
 
@@ -117,10 +126,23 @@ class MudPitEnv(environment.Environment):
         return self._params
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
+        return self._reset(key, params)
+
+    def _reset(self, key: jax.Array, params: EnvParams, previous: EnvState | None = None):
         k_scenario, k_heading = jax.random.split(key)
         scenario = jax.random.randint(k_scenario, (), 0, params.n_scenarios)
         heading = jax.random.randint(k_heading, (), 0, params.n_headings)
-        return reset_to(params, scenario, heading)
+        return reset_to(params, scenario, heading, previous)
+
+    @partial(jax.jit, static_argnames=("self",))
+    def step(self, key: jax.Array, state: EnvState, action, params: EnvParams | None = None):
+        """gymnax's ``step`` with auto-reset (the same keys, outputs and ``done``), the reset onto the
+        machine's own rut map (module docstring)."""
+        params = self.default_params if params is None else params
+        key_step, key_reset = jax.random.split(key)
+        obs_st, state_st, reward, done, info = self.step_env(key_step, state, action, params)
+        obs_re, state_re = self._reset(key_reset, params, previous=state_st)
+        return jnp.where(done, obs_re, obs_st), select_state(done, state_re, state_st), reward, done, info
 
     def step_env(self, key: jax.Array, state: EnvState, action, params: EnvParams):
         obs, state, reward, info = step_to(params, state, action)

@@ -20,6 +20,7 @@ where, and only where, the chosen timeout semantics say the episode was cut shor
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import jax
@@ -33,7 +34,7 @@ from mudpit.env.params import EnvParams
 from mudpit.env.reward import RewardSignals, RewardState, reward_init, reward_step
 from mudpit.terrain.adhesion import adhesion_at
 from mudpit.terrain.pit import elliptic_radius_sq, polar_coordinates
-from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, stamp_soil, step
+from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, start_on_soil, step
 from mudpit.vehicle.multibody import quat_to_matrix, rear_orientation
 from mudpit.vehicle.params import VehicleParams
 
@@ -227,15 +228,19 @@ def check_action(action) -> tuple[jax.Array, jax.Array]:
     return action, action_is_valid(action)
 
 
-def reset_to(env_params: EnvParams, scenario, heading_index=0) -> tuple[jax.Array, EnvState]:
+def reset_to(
+    env_params: EnvParams, scenario, heading_index=0, previous: EnvState | None = None
+) -> tuple[jax.Array, EnvState]:
     """The settled start of scenario ``scenario`` (heading sample ``heading_index``): (obs, state).
 
-    Deterministic; ``MudPitEnv.reset_env`` draws both indices at random. Both may be traced.
+    Deterministic; ``MudPitEnv.reset_env`` draws both indices at random. Both may be traced. On virgin
+    soil in a fresh rut map, or, given the ``previous`` state of the same machine, in a new epoch of its
+    map (:func:`mudpit.vehicle.model.start_on_soil`): the same soil, without allocating or clearing a map.
     """
     scenario = jnp.asarray(scenario, jnp.int32)
     pick = lambda x: x[scenario, heading_index]  # noqa: E731
     start = jax.tree.map(pick, env_params.start_state)
-    vs = stamp_soil(env_params.vehicle, env_params.bank.pit(scenario), start)
+    vs = start_on_soil(start, None if previous is None else previous.vehicle)
     sensors = jax.tree.map(pick, env_params.start_sensors)
     m = measure(env_params, scenario, vs, sensors)
     command = jnp.zeros(2, jnp.float32)  # at rest: straight steering, zero speed
@@ -248,6 +253,18 @@ def reset_to(env_params: EnvParams, scenario, heading_index=0) -> tuple[jax.Arra
         vehicle=vs, sensors=sensors, reward=rstate, command=command, scenario=scenario, invalid_action=no
     )
     return obs, state
+
+
+def select_state(pred, on_true: EnvState, on_false: EnvState) -> EnvState:
+    """``on_true`` where ``pred``, else ``on_false``, leaf by leaf, except the rut map, which is
+    ``on_false``'s either way; both are states of one machine, ``on_false`` the newer. The two uses:
+    an auto-reset (``on_true`` the reset onto the machine's own map in a new epoch, :func:`reset_to`,
+    so there is nothing to choose), and freezing a finished episode (``on_true`` the state it ended
+    in, whose map after the end only its discarded ghost steps press and nothing reads). Choosing the
+    map would copy it, 158 kB per machine, at every step."""
+    keep = lambda s: dataclasses.replace(s, vehicle=dataclasses.replace(s.vehicle, soil=None))  # noqa: E731
+    chosen = jax.tree.map(lambda a, b: jnp.where(pred, a, b), keep(on_true), keep(on_false))
+    return dataclasses.replace(chosen, vehicle=dataclasses.replace(chosen.vehicle, soil=on_false.vehicle.soil))
 
 
 def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, EnvState, jax.Array, dict]:

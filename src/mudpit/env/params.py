@@ -142,8 +142,8 @@ def _settled_starts(
         )
         # One zero-command step more gives the sensor record of the settled machine, i.e. the
         # observation at reset; the clock is set back so that an episode starts at t = 0. The rut map
-        # is not stored (reset stamps it from the soil under each slice, model.stamp_soil): 105.6 kB a start
-        # would be 650 MB over the training set's 768 x 8 starts.
+        # is not stored (a reset puts the start on a fresh map or a new epoch of the machine's own,
+        # model.start_on_soil): 158 kB a start would be 973 MB over the training set's 768 x 8 starts.
         s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle, tuning)
         return dataclasses.replace(s, time=jnp.zeros_like(s.time), soil=None), sensors
 

@@ -26,7 +26,7 @@ from mudpit.terrain.adhesion import AdhesionField, patch_mean
 from mudpit.terrain.pit import InclinedPlane, PitShape
 from mudpit.vehicle import hydraulics
 from mudpit.vehicle import soil as soil_map
-from mudpit.vehicle.contact import bekker_sinkage, contact_forces, cross3, deepest_disc_point, unit3
+from mudpit.vehicle.contact import bekker_sinkage, contact_forces, cross3
 from mudpit.vehicle.geometry import VehicleGeometry, vehicle_geometry
 from mudpit.vehicle.multibody import (
     BodyLoads,
@@ -78,11 +78,14 @@ class VehicleState:
     psi_rate: jax.Array
     spin: jax.Array  # (3,) drum, rear left, rear right spin (rad/s, forward rolling +)
     drive_ref: jax.Array  # () drive speed reference after the pump's slew limit (m/s)
-    # (NY, NX, 2) the rut map (mudpit.vehicle.soil), touched once per control step; None in a stored
-    # start (stamp_soil rebuilds it) and inside a step's sub-steps
+    # (NY, NX, 3) the rut map (mudpit.vehicle.soil), touched once per control step; None in a stored
+    # start and inside a step's sub-steps
     soil: jax.Array | None
+    soil_epoch: jax.Array  # () the map's live epoch: cells written in another read as virgin soil
     soil_view: jax.Array  # (2, 5, E) each slice's view of the map, read at the last control step's end
-    rut: jax.Array  # (2, E) (floor, dug) each slice has pressed and dug in this control step so far (m)
+    # (2, E) (floor, dug) each slice has pressed and dug since the map was last written (m): in this
+    # control step so far, or after a reset the settled start's, which its first step presses
+    rut: jax.Array
     spool: jax.Array  # () valve spool position in [-1, 1]
     p_a: jax.Array  # () line A pressure (Pa)
     p_b: jax.Array  # () line B pressure (Pa)
@@ -334,6 +337,7 @@ def _substep(
         spin=spin,
         drive_ref=drive_ref,
         soil=s.soil,
+        soil_epoch=s.soil_epoch,
         soil_view=s.soil_view,
         rut=rut,
         spool=spool,
@@ -367,17 +371,17 @@ def _press_soil(params: VehicleParams, layout, s: VehicleState, c, dt):
     return jnp.maximum(s.rut, jnp.where(jnp.isfinite(depths), depths, 0.0))
 
 
-def _soil_after_step(params: VehicleParams, layout, soil, rut, point, frame):
-    """The map with each slice's footprint (its patch at contact point ``point`` (3, E), axes ``frame``
-    (2, 3, E): t, l) pressed and dug to ``rut`` (2, E), and each slice's view of it from there: one
-    scatter and one gather for the whole control step."""
+def _soil_after_step(params: VehicleParams, layout, s: VehicleState, point, frame):
+    """(map, views) after a control step: each slice's footprint (its patch at contact point ``point``
+    (3, E), axes ``frame`` (2, 3, E): t, l) pressed and dug into ``s.soil`` to ``s.rut``, and each
+    slice's view of it from there. One gather and two scatters for the whole step."""
     if not params.mud:
-        return soil, soil_map.virgin_view(layout.wheel.size, rut.dtype)
+        return s.soil, s.soil_view
     along, across = frame[0, :2], frame[1, :2]
-    footprint = soil_map.footprint_points(point[:2], along, across, layout.patch_length, layout.slice_width)
-    soil = soil_map.press_soil(soil, footprint, rut)
-    view = soil_map.soil_view(soil, point[:2], along, across, layout.patch_length, layout.slice_width)
-    return soil, view
+    length, width = layout.patch_length, layout.slice_width
+    footprint = soil_map.footprint_points(point[:2], along, across, length, width)
+    soil = soil_map.press_soil(s.soil, footprint, s.rut, s.soil_epoch)
+    return soil, soil_map.soil_view(soil, s.soil_epoch, point[:2], along, across, length, width)
 
 
 def _replace(s: VehicleState, **kw) -> VehicleState:
@@ -485,26 +489,25 @@ def step(
         return _substep(params, geometry, terrain.surface, inputs, safe, s)[0], None
 
     # The sub-steps read the slices' views, not the map (carrying it through them would cost a copy a
-    # sub-step); they start with nothing pressed in this step.
+    # sub-step).
     soil = state.soil
     start = _replace(start, soil=None)
-    state = _replace(start, rut=jnp.zeros_like(start.rut))
-    state, _ = jax.lax.scan(body, state, None, length=params.substeps - 1)
+    state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
     state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
-    # Checked once per control step: a step that went non-finite anywhere is discarded whole, and
-    # presses nothing into the map.
+    # Checked once per control step: a step that went non-finite anywhere is discarded whole and
+    # presses nothing (what was pending before it stays pending).
     finite = jnp.all(
         jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state) if x.dtype != jnp.bool_])
     )
     state = jax.tree.map(lambda new, old: jnp.where(finite, new, old), state, start)
     c = jax.tree.map(lambda x: jnp.where(finite, x, jnp.zeros_like(x)), c)
-    rut = jnp.where(finite, state.rut, 0.0)
-    soil, view = _soil_after_step(params, geometry.layout, soil, rut, c.point, c.frame)
+    state = _replace(state, soil=soil, rut=jnp.where(finite, state.rut, 0.0))
+    soil, view = _soil_after_step(params, geometry.layout, state, c.point, c.frame)
     state = _replace(
         state,
         soil=soil,
         soil_view=jnp.where(finite, view, start.soil_view),
-        rut=jnp.zeros_like(rut),
+        rut=jnp.where(finite, 0.0, start.rut),
         nonfinite=start.nonfinite | ~finite,
     )
     return state, sensors(params, geometry, state, c, mu, terrain)
@@ -563,6 +566,7 @@ def initial_pose_state(
         spin=jnp.zeros(3),
         drive_ref=zero,
         soil=soil_map.empty_soil_map(),
+        soil_epoch=zero,
         soil_view=soil_map.virgin_view(geometry.layout.wheel.size),
         rut=jnp.zeros((2, geometry.layout.wheel.size)),
         spool=zero,
@@ -574,31 +578,16 @@ def initial_pose_state(
     )
 
 
-def stamp_soil(params: VehicleParams, surface, state: VehicleState) -> VehicleState:
-    """``state`` with its rut map rebuilt from the soil under its slices: virgin soil with each slice's
-    footprint, at its contact point in this pose, pressed and dug to its view's ``UNDER`` probe, and
-    the view read back from it. A settled start stored without its map (one per scenario and heading;
-    :mod:`mudpit.env.params`) is reset this way: for a machine at rest it is the map the settling left
-    under it."""
-    geometry = vehicle_geometry(params)
-    layout = geometry.layout
-    if not params.mud:
-        return _replace(state, soil=soil_map.empty_soil_map())
-    frames, pos_r = _joint_frames(geometry, state)
-    zero = jnp.zeros(3)
-    centre, axle, _, _ = _slices_world(geometry, state, frames, pos_r, zero, zero)
-    point, _, grad = deepest_disc_point(surface, centre, axle, jnp.asarray(layout.radius, centre.dtype))
-    n = unit3(jnp.stack([-grad[0], -grad[1], jnp.ones_like(grad[0])]))
-    t = unit3(cross3(axle, n))
-    soil, view = _soil_after_step(
-        params,
-        layout,
-        soil_map.empty_soil_map(),
-        state.soil_view[:, soil_map.UNDER],
-        point,
-        jnp.stack([t, cross3(n, t)]),
-    )
-    return _replace(state, soil=soil, soil_view=view)
+def start_on_soil(start: VehicleState, previous: VehicleState | None = None) -> VehicleState:
+    """A stored settled start (one without its map) ready to step: on virgin soil in a fresh map, or,
+    given the machine's ``previous`` state, on its map in a new epoch, so a reset neither allocates
+    nor clears a map (:mod:`mudpit.vehicle.soil`). What the settling pressed under each slice (its
+    view's ``UNDER`` probe) is pending: the first step presses it into the map."""
+    if previous is None:
+        soil, epoch = soil_map.empty_soil_map(), jnp.zeros((), jnp.float32)
+    else:
+        soil, epoch = previous.soil, previous.soil_epoch + 1.0
+    return _replace(start, soil=soil, soil_epoch=epoch, rut=start.soil_view[:, soil_map.UNDER])
 
 
 def settle(

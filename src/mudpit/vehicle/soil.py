@@ -31,17 +31,18 @@ The map: (floor, dug) (m, >= 0) on square cells of :data:`CELL_M` over the fixed
 |x| <= :data:`HALF_X_M`, |y| <= :data:`HALF_Y_M`, which holds every scenario's pit (a_m <= 5.49 m,
 b_m <= 5.0 m, centred at the origin) plus :data:`MARGIN_M`. Outside it the soil is virgin: reads give 0
 and writes are dropped, so the validation planes (long manoeuvres far from the origin) run as before
-on undisturbed soil. 120 x 110 cells of two float32: 105,600 bytes per machine (108 MB for 1024
-machines).
+on undisturbed soil. 120 x 110 cells of two float32 depths and a third number, the epoch the cell was
+written in (:data:`EPOCH`; a reset starts a new one instead of clearing the map): 158,400 bytes per
+machine (162 MB for 1024 machines).
 
 The map is touched once per control step, not per physics sub-step (:func:`mudpit.vehicle.model.step`):
-each slice's footprint is pressed into it at the step's end (one scatter-max over all slices), and each
+each slice's footprint is pressed into it at the step's end (one scatter over all slices), and each
 slice's *view* of it is read back (:func:`soil_view`): the soil under its contact point and one cell
 beyond its patch ahead, behind and to either side. The sub-steps read only their views and keep what
-each slice presses and digs in the step beside it. A slice travels at most 0.15 m (1.5 cells) in a
-0.1 s step at the machine's top speed, inside the cell of read-ahead, so a view is never read beyond
-the soil it describes; the map's gathers and scatter, done every sub-step, cost 2.6 times the
-simulator's time without them (docs/benchmarks.md).
+each slice presses and digs in the step beside them. In a 0.1 s step a slice moves at most 0.17 m at
+the machine's top speed, under half its patch: its view describes the soil the patch covers and enters
+in the step. Gathering and scattering at every 10 ms sub-step instead ran the simulator at 0.38 times
+the speed it had without the map (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -68,22 +69,28 @@ NX = int(np.ceil(2.0 * HALF_X_M / CELL_M))
 NY = int(np.ceil(2.0 * HALF_Y_M / CELL_M))
 #: Lower-left corner of the map (m).
 ORIGIN_XY = (-0.5 * NX * CELL_M, -0.5 * NY * CELL_M)
-#: Footprint samples along x across each slice's patch: spacing at most a cell (0.38/4, 0.27/3 m), so a
-#: patch sliding at most a cell per sub-step leaves no cell of its swept strip unwritten.
+#: Footprint samples along x across each slice's patch: spacing at most a cell (0.38/4, 0.27/3 m). The
+#: footprint is pressed once per control step, at the slice's pose then; at the machine's top speed
+#: (1.67 m/s) a slice travels 0.17 m in a 0.1 s step, under half its patch's length (0.36-0.38 m), so
+#: consecutive footprints overlap and leave no cell of its swept strip unwritten.
 FOOTPRINT_ALONG = 4
 FOOTPRINT_ACROSS = 3
 
 
-#: The map's two numbers per cell, in its last axis.
-FLOOR, DUG = 0, 1
+#: The map's three numbers per cell, in its last axis: the floor and dug depths (m), and the epoch they
+#: were written in. Only cells of the machine's current epoch count (:func:`soil_depth_at`); older
+#: ones read as virgin soil. A reset starts a new epoch instead of clearing the map, which would touch
+#: every cell at every step of a batch where any machine might reset.
+FLOOR, DUG, EPOCH = 0, 1, 2
 #: The probes of a slice's view, in this order: under its contact point, one cell beyond its patch
 #: ahead (+t), behind (-t), to its left (+l) and to its right (-l).
 UNDER, AHEAD, BEHIND, LEFT, RIGHT = range(5)
 
 
 def empty_soil_map(dtype=jnp.float32) -> jax.Array:
-    """Virgin soil: nothing pressed or dug, (NY, NX, 2) (floor, dug)."""
-    return jnp.zeros((NY, NX, 2), dtype)
+    """Virgin soil: nothing pressed or dug in epoch 0, (NY, NX, 3) (floor, dug, epoch). Epochs count in
+    float32, exact up to 2^24 (16.7 million resets of one machine)."""
+    return jnp.zeros((NY, NX, 3), dtype)
 
 
 def virgin_view(n_slices: int, dtype=jnp.float32) -> jax.Array:
@@ -98,18 +105,25 @@ def _cell_index(ix, iy):
     return jnp.where(inside, iy * NX + ix, NX * NY)
 
 
-def soil_depth_at(soil: jax.Array, xy: jax.Array) -> jax.Array:
-    """(floor, dug) at world points ``xy`` (2, ...), as (2, ...): bilinear through the cell centres
-    (continuous, so a force read from it does not jump as a point crosses a cell edge); 0 off the map."""
+def _cells(soil, index, epoch):
+    """(floor, dug) of the cells ``index`` in the last axis, 0 where they were written in an epoch other
+    than ``epoch`` or lie off the map."""
+    rows = jnp.take(soil.reshape(-1, 3), index, axis=0, mode="fill", fill_value=0.0)
+    return jnp.where(rows[..., EPOCH:] == epoch, rows[..., :EPOCH], 0.0)
+
+
+def soil_depth_at(soil: jax.Array, xy: jax.Array, epoch) -> jax.Array:
+    """(floor, dug) of epoch ``epoch`` at world points ``xy`` (2, ...), as (2, ...): bilinear through the
+    cell centres (continuous, so a force read from it does not jump as a point crosses a cell edge); 0
+    off the map."""
     u = (xy[0] - ORIGIN_XY[0]) / CELL_M - 0.5
     v = (xy[1] - ORIGIN_XY[1]) / CELL_M - 0.5
     i0, j0 = jnp.floor(u), jnp.floor(v)
     fu, fv = (u - i0)[..., None], (v - j0)[..., None]
     i0, j0 = i0.astype(jnp.int32), j0.astype(jnp.int32)
-    rows = soil.reshape(-1, 2)
 
     def corner(di, dj):
-        return jnp.take(rows, _cell_index(i0 + di, j0 + dj), axis=0, mode="fill", fill_value=0.0)
+        return _cells(soil, _cell_index(i0 + di, j0 + dj), epoch)
 
     both = (1.0 - fv) * ((1.0 - fu) * corner(0, 0) + fu * corner(1, 0)) + fv * (
         (1.0 - fu) * corner(0, 1) + fu * corner(1, 1)
@@ -129,14 +143,21 @@ def footprint_points(centre_xy, along_xy, across_xy, length, width):
     return centre_xy[:, :, None] + along_xy[:, :, None] * along + across_xy[:, :, None] * across
 
 
-def press_soil(soil: jax.Array, points_xy: jax.Array, depths: jax.Array) -> jax.Array:
+def press_soil(soil: jax.Array, points_xy: jax.Array, depths: jax.Array, epoch) -> jax.Array:
     """The map after pressing and digging the cells under ``points_xy`` (2, E, K) to at least
-    ``depths`` (2, E): (floor, dug) of each slice. One scatter-max (both numbers only deepen), points
-    off the map dropped. ``depths`` must be finite."""
+    ``depths`` (2, E), (floor, dug) of each slice, in epoch ``epoch``; points off the map dropped.
+    ``depths`` must be finite.
+
+    The cells written in an older epoch are first set to virgin soil of this one (every duplicate of a
+    cell sets the same row, so the order of duplicates does not matter), then one scatter-max writes the
+    depths (both numbers only deepen)."""
     ix = jnp.floor((points_xy[0] - ORIGIN_XY[0]) / CELL_M).astype(jnp.int32)
     iy = jnp.floor((points_xy[1] - ORIGIN_XY[1]) / CELL_M).astype(jnp.int32)
-    values = jnp.broadcast_to(depths.T[:, None, :], (*ix.shape, 2))
-    rows = soil.reshape(-1, 2).at[_cell_index(ix, iy).reshape(-1)].max(values.reshape(-1, 2), mode="drop")
+    index = _cell_index(ix, iy).reshape(-1)
+    current = jnp.concatenate([_cells(soil, index, epoch), jnp.broadcast_to(epoch, (index.size, 1))], -1)
+    rows = soil.reshape(-1, 3).at[index].set(current.astype(soil.dtype), mode="drop")
+    values = jnp.broadcast_to(depths.T[:, None, :], (*ix.shape, 2)).reshape(-1, 2)
+    rows = rows.at[index, :EPOCH].max(values, mode="drop")
     return rows.reshape(soil.shape)
 
 
@@ -151,6 +172,7 @@ def probe_points(point_xy, along_xy, across_xy, length, width):
     )
 
 
-def soil_view(soil: jax.Array, point_xy, along_xy, across_xy, length, width) -> jax.Array:
-    """Each slice's view of the map, (2, 5, E): (floor, dug) at its :func:`probe_points`."""
-    return soil_depth_at(soil, probe_points(point_xy, along_xy, across_xy, length, width))
+def soil_view(soil: jax.Array, epoch, point_xy, along_xy, across_xy, length, width) -> jax.Array:
+    """Each slice's view of the map in epoch ``epoch``, (2, 5, E): (floor, dug) at its
+    :func:`probe_points`."""
+    return soil_depth_at(soil, probe_points(point_xy, along_xy, across_xy, length, width), epoch)

@@ -30,7 +30,7 @@ import numpy as np
 
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.agents.policy import RandomPolicy
-from mudpit.env.functional import ZONES, MudPitEnv, machine_points, reset_to, step_to
+from mudpit.env.functional import ZONES, MudPitEnv, machine_points, reset_to, select_state, step_to
 from mudpit.experiments.store.files import atomic_write_bytes, save_figure
 from mudpit.options import ROLLOUT_POLICIES
 from mudpit.terrain.pit import height
@@ -112,7 +112,7 @@ def run_episodes(params, policy, policy_params, key, scenarios, heading_index=0)
             keep = lambda new, old: jnp.where(done, old, new)  # noqa: E731
             carry = (
                 keep(obs_next, obs),
-                jax.tree.map(keep, state_next, state),
+                select_state(done, state, state_next),
                 jax.tree.map(keep, pstate_next, pstate),
                 done | info["terminated"] | info["truncated"],
             )
