@@ -140,6 +140,35 @@ def test_vector_env_equals_the_functional_env(venv):
         np.testing.assert_array_equal(term, np.asarray(info["terminated"]))
         np.testing.assert_array_equal(trunc, np.asarray(info["truncated"]))
         np.testing.assert_array_equal(infos["climb_height"], np.asarray(info["climb_height"]))
+        assert infos["_climb_height"].all()
+
+
+def test_vector_env_resets_finished_envs_in_the_same_step(venv):
+    venv.reset(seed=3, options={"scenario": [EASY, HARD, HARD, HARD]})
+    for _ in range(120):
+        obs, _, term, _, infos = venv.step(np.tile([0.0, 1.0], (4, 1)).astype(np.float32))
+        if term[0]:
+            break
+    assert term[0] and infos["final_info"]["success"][0] and not term[1:].any()
+    assert infos["_final_obs"].tolist() == infos["_final_info"].tolist() == [True, False, False, False]
+    assert infos["_success"].tolist() == [False, True, True, True]  # the finished one's is in final_info
+    final = infos["final_obs"][0]
+    assert final.shape == (9,) and final[4] > -0.5  # the last observation: r_s far from the centre
+    # the returned one: a fresh start (of a drawn scenario): at rest, at most the pose's drum lead from
+    # the pit centre
+    lead = vehicle_geometry(venv.env_params.vehicle).drum_ahead_of_cg_m
+    np.testing.assert_allclose(obs[0][:3], 0.0, atol=0.02)
+    assert obs[0][4] <= 2.0 * lead / venv.env_params.bounds.r_max_m - 1.0 + 0.02
+
+
+def test_vector_env_bad_input(venv):
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(4, 2\)"):
+        venv.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="must be finite"):
+        venv.step(np.full((4, 2), np.inf))
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        MudPitEscapeVectorEnv(num_envs=0, scenario_ids=[EASY])
 
 
 def test_vector_infos_follow_gymnasium_sync_vector_env(genv, venv):

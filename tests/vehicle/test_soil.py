@@ -204,10 +204,11 @@ def test_the_map_keeps_the_deepest_press_and_dig_and_drops_what_falls_off_it():
     m = soil.empty_soil_map()
     points = jnp.asarray([[[0.03], [50.0]], [[0.03], [0.0]]], jnp.float32)  # (2, E=2, K=1): on, off the map
     m = soil.press_soil(m, points, jnp.asarray([[0.2, 0.3], [0.05, 0.1]], jnp.float32), 0.0)
-    m = soil.press_soil(m, points, jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32), 0.0)  # deeper dig only
+    deeper_dig_only = jnp.asarray([[0.1, 0.3], [0.07, 0.1]], jnp.float32)
+    m = soil.press_soil(m, points, deeper_dig_only, 0.0)
     assert float(m[..., soil.FLOOR].max()) == pytest.approx(0.2)
     assert float(m[..., soil.DUG].max()) == pytest.approx(0.07)
-    assert int((m[..., :soil.EPOCH] > 0).any(-1).sum()) == 1
+    assert int((m[..., : soil.EPOCH] > 0).any(-1).sum()) == 1
     at = jnp.asarray([[0.05, 100.0], [0.05, 0.0]], jnp.float32)  # the cell's centre, and off the map
     np.testing.assert_allclose(np.asarray(soil.soil_depth_at(m, at, 0.0)), [[0.2, 0.0], [0.07, 0.0]])
 

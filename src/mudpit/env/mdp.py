@@ -262,9 +262,14 @@ def select_state(pred, on_true: EnvState, on_false: EnvState) -> EnvState:
     so there is nothing to choose), and freezing a finished episode (``on_true`` the state it ended
     in, whose map after the end only its discarded ghost steps press and nothing reads). Choosing the
     map would copy it, 158 kB per machine, at every step."""
-    keep = lambda s: dataclasses.replace(s, vehicle=dataclasses.replace(s.vehicle, soil=None))  # noqa: E731
-    chosen = jax.tree.map(lambda a, b: jnp.where(pred, a, b), keep(on_true), keep(on_false))
-    return dataclasses.replace(chosen, vehicle=dataclasses.replace(chosen.vehicle, soil=on_false.vehicle.soil))
+
+    def with_soil(s: EnvState, soil) -> EnvState:
+        return dataclasses.replace(s, vehicle=dataclasses.replace(s.vehicle, soil=soil))
+
+    chosen = jax.tree.map(
+        lambda a, b: jnp.where(pred, a, b), with_soil(on_true, None), with_soil(on_false, None)
+    )
+    return with_soil(chosen, on_false.vehicle.soil)
 
 
 def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, EnvState, jax.Array, dict]:

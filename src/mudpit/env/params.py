@@ -66,7 +66,7 @@ class EnvParams:
     (static) coefficients. Build with :func:`make_params`; :func:`retune` changes the knobs."""
 
     bank: ScenarioBank
-    start_state: VehicleState  # leaves (n_scenarios, n_headings, ...); soil None (stamped at reset)
+    start_state: VehicleState  # leaves (n_scenarios, n_headings, ...); soil None (a reset puts it on a map)
     start_sensors: Sensors  # the sensor record of each settled start, same leading axes
     # The calibration knobs every step uses; they override those fields of ``vehicle``.
     tuning: VehicleTuning

@@ -386,8 +386,8 @@ def contact_forces(
     centre: disc centres; axle: unit axle directions (left); velocity, omega: velocity at the disc centre
     and angular velocity of the carrying body; spin: spin of each slice's wheel (rad/s, forward rolling
     positive); mu: mu_eff per slice; soil_view: (2, 5, E) each slice's view of the machine's rut map
-    (:func:`mudpit.vehicle.soil.soil_view`; not read with the mud model off). ``geometry`` is ``vehicle_geometry(params)``; ``tuning`` the soil knobs
-    (default: those of ``params``).
+    (:func:`mudpit.vehicle.soil.soil_view`; not read with the mud model off). ``geometry`` is
+    ``vehicle_geometry(params)``; ``tuning`` the soil knobs (default: those of ``params``).
     """
     layout = geometry.layout
     radius = jnp.asarray(layout.radius, centre.dtype)
