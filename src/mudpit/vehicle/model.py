@@ -374,7 +374,8 @@ def _press_soil(params: VehicleParams, layout, s: VehicleState, c, dt):
 def _soil_after_step(params: VehicleParams, layout, s: VehicleState, point, frame):
     """(map, views) after a control step: each slice's footprint (its patch at contact point ``point``
     (3, E), axes ``frame`` (2, 3, E): t, l) pressed and dug into ``s.soil`` to ``s.rut``, and each
-    slice's view of it from there. One gather and two scatters for the whole step."""
+    slice's view of it from there: for the whole step, a gather and two scatters to press (soil.press_soil)
+    and one gather to read the views."""
     if not params.mud:
         return s.soil, s.soil_view
     along, across = frame[0, :2], frame[1, :2]
