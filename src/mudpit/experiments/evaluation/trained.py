@@ -17,6 +17,7 @@ other than the one the policy was trained in.
 from __future__ import annotations
 
 import dataclasses
+import zipfile
 from pathlib import Path
 
 import jax
@@ -291,7 +292,8 @@ def _seeds_from_log(run_dir: Path, n_seeds: int) -> list[int]:
     try:
         with np.load(run_dir / "episodes.npz", allow_pickle=False) as log:
             column = log["seed"]
-    except (OSError, ValueError, KeyError) as err:
+    # a damaged zip raises BadZipFile, a damaged member ValueError, EOFError or OSError
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
         raise checkpoint.CheckpointError(f"episode log of {run_dir} is unreadable ({err})") from None
     seeds = list(dict.fromkeys(int(s) for s in column))  # the order `mudpit train --seeds` gave
     if len(seeds) != n_seeds:
