@@ -255,12 +255,7 @@ class ContactOutput:
     # v -> 0); the normal direction is soft enough to stay explicit.
     frame: jax.Array  # (2 axes, 3 components, E): t, l
     damping: jax.Array  # (2, E): c_t, c_l >= 0 (N s/m) of the slip law (couples to the wheel spin)
-    # Compaction resistance (N): the bounds ahead (+t) and behind (-t), and the one the slice's
-    # direction of travel applies.
-    resistance_ahead: jax.Array  # (E,)
-    resistance_behind: jax.Array  # (E,)
-    resistance: jax.Array  # (E,)
-    bulldozing: jax.Array  # (E,) lateral bulldozing bound in the slice's sideways direction of travel (N)
+    resistance: jax.Array  # (E,) compaction resistance bound in the slice's direction of travel (N)
     # (2, E) the stick dampings of the resistance along t and of the bulldozing along l (N s/m): the
     # body sees damping + these, the spin only the slip law's c_t
     resistance_damping: jax.Array
@@ -498,9 +493,6 @@ def contact_forces(
         in_contact=in_contact,
         frame=jnp.stack([t, lat]),
         damping=jnp.stack([-dfx_dsx / v_ref, -dfy_dsy / v_ref]),
-        resistance_ahead=r_ahead,
-        resistance_behind=r_behind,
         resistance=resistance,
-        bulldozing=bulldozing,
         resistance_damping=jnp.stack([c_res, c_bull]),
     )
