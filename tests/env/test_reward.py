@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mudpit.env.config import EnvConfig
+from mudpit.env.config import REWARD_SCALE, EnvConfig
 from mudpit.env.reward import (
     RewardSignals,
     adaptive_speed_limit,
@@ -23,8 +23,10 @@ from mudpit.env.reward import (
     terminal_reward,
     time_reward,
 )
+from mudpit.tables import PAPER_TABLE6
 
 CFG = EnvConfig()
+S = REWARD_SCALE  # the default weights are their base-unit values times this
 #: The exploration-reward cases below are worked by hand with a gain of 50 (the equations, not the default)
 TAE = dict(k_mu=50.0, eta_mu=0.9, t_win=10, eps_h_m=0.02)
 
@@ -92,9 +94,9 @@ def test_adaptive_speed_limit_eq14():
 
 def test_speed_band_eq13_penalises_both_sides_and_is_zero_inside():
     v_adap = 1.05
-    assert float(speed_reward(0.05, v_adap, CFG)) == pytest.approx(-1.0 * 0.15)  # below v_min_eff
-    assert float(speed_reward(-0.5, v_adap, CFG)) == pytest.approx(-1.0 * 0.7)  # reversing
-    assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-1.0 * 0.25)  # above v_max_adap
+    assert float(speed_reward(0.05, v_adap, CFG)) == pytest.approx(-S * 0.15)  # below v_min_eff
+    assert float(speed_reward(-0.5, v_adap, CFG)) == pytest.approx(-S * 0.7)  # reversing
+    assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-S * 0.25)  # above v_max_adap
     for v in (0.2, 0.8, 1.05):
         assert float(speed_reward(v, v_adap, CFG)) == 0.0
 
@@ -104,15 +106,15 @@ def test_smoothness_eq18():
     # d_sw = 150 / 1500 = 0.1, d_v = 0.4 / 2 = 0.2: -0.5 (0.01 + 0.04) = -0.025
     assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-0.025)
     cfg = EnvConfig(v_max_forward_mps=2.0, v_max_reverse_mps=2.5)  # V_max = 2.5, default k_a = 4
-    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-4.0 * (0.01 + 0.0256))
+    assert float(smoothness_reward(450.0, 300.0, 0.9, 0.5, cfg)) == pytest.approx(-4.0 * S * (0.01 + 0.0256))
     # the default weight's reference point: a full steering reversal through the textbook filter moves
-    # the filtered command by 0.25 * 2 = 0.5 of its range and costs 1
-    assert float(smoothness_reward(750.0, 0.0, 0.0, 0.0, CFG)) == pytest.approx(-1.0)
+    # the filtered command by 0.25 * 2 = 0.5 of its range and costs 1 base unit
+    assert float(smoothness_reward(750.0, 0.0, 0.0, 0.0, CFG)) == pytest.approx(-S)
     assert float(smoothness_reward(300.0, 300.0, 0.5, 0.5, cfg)) == 0.0
 
 
 def test_time_eq19():
-    assert time_reward(CFG) == -0.1
+    assert time_reward(CFG) == pytest.approx(-0.1 * S)
 
 
 def test_terminal_eq26_signs():
@@ -128,16 +130,16 @@ def test_terminal_eq26_signs():
 
 
 def test_failure_forfeit_charges_the_steps_cut_short():
-    # the default rate: k_t,eff + k_v (v_min_eff + V_max,b) = 0.1 + 1.0 * (0.2 + 1.0) = 1.3 per step
-    assert CFG.forfeit_rate == pytest.approx(1.3)
+    # the default rate: k_t,eff + k_v (v_min_eff + V_max,b) = 0.1 + 1.0 * (0.2 + 1.0) = 1.3 base units a step
+    assert CFG.forfeit_rate == pytest.approx(1.3 * S)
     assert EnvConfig(failure_charge="eq26").forfeit_rate == 0.0
     assert float(failure_forfeit(True, 200, 1.3)) == pytest.approx(-260.0)
     assert float(failure_forfeit(False, 200, 1.3)) == 0.0
     assert float(failure_forfeit(True, -3, 1.3)) == 0.0  # never a bonus
     # inside the step: a failure at step 1 of 256 forfeits 255 steps; a timeout forfeits nothing
     _, (t,) = run(CFG, [dict(failure=True)])
-    assert float(t.forfeit) == pytest.approx(-1.3 * 255, rel=1e-6)
-    assert float(t.terminal) == pytest.approx(-CFG.k_term - 1.3 * 255, rel=1e-6)
+    assert float(t.forfeit) == pytest.approx(-1.3 * S * 255, rel=1e-6)
+    assert float(t.terminal) == pytest.approx(-CFG.k_term - 1.3 * S * 255, rel=1e-6)
     _, (t,) = run(CFG, [dict(timeout=True)])
     assert float(t.forfeit) == 0.0 and float(t.terminal) == -CFG.k_term
 
@@ -179,18 +181,18 @@ def test_first_step_every_term_by_hand():
     d1 = 0.5 * (1 - 0.0605 / 0.35) + 0.5 * 0.25  # 0.538571
     d_star = 0.9 * 0.5 * (1 - 0.05 / 0.35) + 0.1 * d1  # 0.439571
     v_adap = 1.5 * (1 - 0.6 * d_star)  # 1.104386, v = 0.5 inside the band
-    smooth = -4.0 * ((150 / 1500) ** 2 + (0.5 / 1.667) ** 2)  # -0.399856
-    assert float(t.progress) == pytest.approx(0.667, rel=1e-5)  # 6.67 per m * 0.1 m
+    smooth = -4.0 * S * ((150 / 1500) ** 2 + (0.5 / 1.667) ** 2)  # -0.399856 base units
+    assert float(t.progress) == pytest.approx(0.667 * S, rel=1e-5)  # 6.67 base units per m * 0.1 m
     assert float(t.difficulty) == pytest.approx(d1, rel=1e-5)
     assert float(t.difficulty_smoothed) == pytest.approx(d_star, rel=1e-5)
     assert float(t.v_max_adap) == pytest.approx(v_adap, rel=1e-5)
     assert float(t.speed) == 0.0
     assert float(t.smooth) == pytest.approx(smooth, rel=1e-5)
-    assert float(t.time) == pytest.approx(-0.1)
-    assert float(t.self_) == pytest.approx(0.667 + smooth - 0.1, rel=1e-5)
+    assert float(t.time) == pytest.approx(-0.1 * S)
+    assert float(t.self_) == pytest.approx((0.667 - 0.1) * S + smooth, rel=1e-5)
     assert float(t.mu_rel) == pytest.approx((0.7 * 0.4 + 0.3 * 0.4105 - 0.4) / 0.03, rel=1e-4)  # 0.105
     assert float(t.tae) == 0.0 and float(t.terminal) == 0.0
-    assert float(t.total) == pytest.approx(0.667 + smooth - 0.1, rel=1e-5)
+    assert float(t.total) == pytest.approx((0.667 - 0.1) * S + smooth, rel=1e-5)
     assert int(state.step) == 1 and float(state.r_s_prev) == pytest.approx(0.1)
 
 
@@ -283,12 +285,12 @@ def test_climb_of_the_window_spans_exactly_t_win_steps():
 
 def test_total_is_the_sum_of_the_terms_and_terminal_is_added():
     _, (t,) = run(CFG, [dict(r_s=0.2, v_forward_mps=2.0, theta_sw_filtered_deg=300.0, success=True)])
-    assert float(t.terminal) == CFG.k_term == 50.0
+    assert float(t.terminal) == CFG.k_term == pytest.approx(50.0 * S)
     assert float(t.self_) == pytest.approx(float(t.progress + t.speed + t.smooth + t.time), rel=1e-6)
     assert float(t.total) == pytest.approx(float(t.self_ + t.tae + t.terminal), rel=1e-6)
     assert float(t.speed) < 0.0  # 2.0 m/s is above any v_max_adap
     _, (t,) = run(CFG, [dict(timeout=True)])
-    assert float(t.terminal) == -50.0
+    assert float(t.terminal) == pytest.approx(-50.0 * S)
 
 
 def test_nonfinite_signals_give_a_finite_reward_and_keep_the_memory():
@@ -348,3 +350,29 @@ def test_jit_vmap_over_64_states_matches_single_calls():
         for f in dataclasses.fields(s_state):
             np.testing.assert_allclose(getattr(s_state, f.name), getattr(state, f.name)[i], rtol=1e-6)
     assert fired_any  # the comparison covered R_TAE events, not only zeros
+
+
+def test_the_reward_scale_multiplies_every_term_and_keeps_their_balance():
+    # the defaults divided by REWARD_SCALE are the base-unit weights: every term, the terminal reward and
+    # the forfeit of an early failure scale by the one factor
+    weights = ("k_p", "k_v", "k_a", "k_t_eff", "k_mu", "k_term")
+    base = EnvConfig(**{w: getattr(CFG, w) / S for w in weights})
+    seq = [
+        dict(r_s=0.05 * i, v_forward_mps=0.1 * i, theta_sw_filtered_deg=100.0 * i, mu_eff=0.4 + 0.01 * i)
+        for i in range(12)
+    ] + [dict(failure=True)]
+    for scaled, unit in zip(run(CFG, seq)[1], run(base, seq)[1], strict=True):
+        for term in ("progress", "speed", "smooth", "time", "tae", "terminal", "forfeit", "total"):
+            assert float(getattr(scaled, term)) == pytest.approx(
+                S * float(getattr(unit, term)), rel=1e-5, abs=1e-6
+            )
+    assert CFG.forfeit_rate == pytest.approx(S * base.forfeit_rate)
+
+
+def test_the_paper_prices_a_success_several_hundred_above_a_failure():
+    # REWARD_SCALE's source: the slope of Table 6's A.C.R. over S.R. across the four algorithms, per test
+    # set, is what a success adds over a failure on the paper's scale (docs/design.md, "The reward's scale")
+    for name, spread in (("interp", 676.1), ("extrap", 909.9)):
+        rows = [r for (algo, s), r in PAPER_TABLE6.items() if s == name]
+        slope = np.polyfit([r.sr_pct / 100.0 for r in rows], [r.acr for r in rows], 1)[0]
+        assert slope == pytest.approx(spread, abs=0.1)

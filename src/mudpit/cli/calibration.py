@@ -28,7 +28,8 @@ def _cmd_calibrate(args) -> int:
         out,
         args.budget,
         seed=args.seed,
-        planner_cells=args.planner_cells,
+        planner=not args.no_planner,
+        batch=args.batch,
         workers=args.workers,
         poses=args.poses.split(","),
         start=start,
@@ -61,7 +62,12 @@ def add_calibrate(sub) -> None:
     )
     calibrate.add_argument("--seed", type=int, default=0, help="seed of the optimiser (default 0)")
     calibrate.add_argument(
-        "--planner-cells", type=int, default=6, help="cells the planner confirms (default 6)"
+        "--no-planner",
+        action="store_true",
+        help="leave out the planner (by default it runs on every fit cell no fit member escapes)",
+    )
+    calibrate.add_argument(
+        "--batch", type=int, help="trials per compiled call (default: the CMA-ES population, 6)"
     )
     calibrate.add_argument(
         "--workers",

@@ -4,11 +4,14 @@ The paper names the coefficients of its action mapping (Eqs. 8-11) and of the TI
 but prints almost none of their values (only rho_D = 0.9, A_perlin = 0.03, M_best(0) = 1.0 and
 T_max = 256). Every other default below is ours, with its unit and its reason next to it.
 
-Reward scale. Eq. (27) adds terms of different units; the paper normalises them "with respect to their
-physical units and magnitudes ... so that no single penalty dominates" but prints no weights. We take
-one unit of reward per control step as the scale: each dense term is about 1 per step at the edge of
-what it is there to discourage, and the sparse terms are worth a few seconds (TAE) or about one escape
-(terminal) of dense reward:
+Reward balance and scale. Eq. (27) adds terms of different units; the paper normalises them "with
+respect to their physical units and magnitudes ... so that no single penalty dominates" but prints no
+weights. We balance the terms in a base unit of one reward per control step: each dense term is about
+1 per step at the edge of what it is there to discourage, and the sparse terms are worth a few seconds
+(TAE) or about one escape (terminal) of dense reward. Every coefficient below is then multiplied by one
+factor, :data:`REWARD_SCALE` = 4.5, which puts the returns on the scale of the paper's Table 6 (the
+derivation is in docs/design.md, "The reward's scale"); the balance is unchanged by it. The figures in
+this docstring are in the base unit (the defaults divided by 4.5):
 
 * progress, Eq. (12): k_p = 1 / (v_max_base dt) = 6.67 per metre, so a drum climbing radially at the
   top of the easy-terrain speed band (1.5 m/s) earns +1 per step. Its episode sum telescopes to
@@ -64,6 +67,13 @@ from dataclasses import asdict, dataclass, fields
 from mudpit.options import START_POSES
 from mudpit.vehicle.presets import DEFAULT_PRESET, PRESET_START_POSE
 
+#: The factor on every TICR coefficient (k_p, k_v, k_a, k_t,eff, k_mu, k_term; the early-failure forfeit
+#: follows from k_t,eff and k_v): the paper's Table 6 puts a success about 680-910 above a failure on
+#: its return's scale (the slope of A.C.R. over S.R. across its four algorithms, per test set), where
+#: the base-unit balance puts the recovery heuristic's escapes 171-185 above its failures; 4.5 is the
+#: mean of the two ratios (3.96 and 4.92), rounded (docs/design.md, "The reward's scale").
+REWARD_SCALE = 4.5
+
 SUCCESS_MODES = ("rim", "whole_machine")
 OBSERVATION_MODES = ("paper", "extended")
 #: How Eq. (11) is read; see :func:`mudpit.env.actions.filter_command`.
@@ -105,10 +115,10 @@ class EnvConfig:
 
     # ---- TICR dense terms, Eqs. (12)-(20) ---------------------------------------------------------------
     # per metre of radial progress: 1 / (v_max_base dt), +1 per step at 1.5 m/s (module docstring)
-    k_p: float = 6.67
+    k_p: float = 6.67 * REWARD_SCALE
     # per m/s outside the speed band: standing still costs 0.2 per step, 1 m/s of overspeed 1 per step,
     # more than the 0.67 per step of progress that the extra speed earns
-    k_v: float = 1.0
+    k_v: float = 1.0 * REWARD_SCALE
     # v_min_eff: 0.2 m/s (0.72 km/h); below it the roller is stalled or spinning in place, not advancing
     v_min_eff_mps: float = 0.2
     # v_max_base: 1.5 m/s (5.4 km/h), the highest speed we reward on the easiest terrain, just under
@@ -123,15 +133,15 @@ class EnvConfig:
     # k_a: per unit squared normalised change of the filtered commands; a full steering reversal moves
     # the filtered command by 0.5 of its range in one step and costs 1, a uniformly random policy ~0.2
     # per step, a smooth policy nearly 0
-    k_a: float = 4.0
+    k_a: float = 4.0 * REWARD_SCALE
     # k_t,eff: 0.1 per step, 25.6 over a whole 256-step episode: "moderate" (Eq. 19), as much as the
     # progress of one escape, half the terminal reward
-    k_t_eff: float = 0.1
+    k_t_eff: float = 0.1 * REWARD_SCALE
 
     # ---- terrain-attribute exploration, Eqs. (21)-(25) --------------------------------------------------
     # k_mu: 40 per unit of relative adhesion above the record; the record breaks of the reference
     # controllers on the typical pits (0.05-0.1 above the bar) pay 2-4, the progress of 2-4 steps at speed
-    k_mu: float = 40.0
+    k_mu: float = 40.0 * REWARD_SCALE
     a_perlin: float = 0.03  # A_perlin, Eq. (21): the paper's value (and the terrain layer's bound)
     # rho_mu: EMA weight on the previous smoothed adhesion, mu~_t = rho mu~_{t-1} + (1 - rho) mu_eff_t.
     # 0.7 is a 0.33 s time constant: it removes step-to-step contact jitter but follows a patch change
@@ -155,7 +165,7 @@ class EnvConfig:
 
     # ---- terminal, Eq. (26) -----------------------------------------------------------------------------
     # +k_term on success, -k_term on failure or (timeout = "terminate") timeout; see the module docstring
-    k_term: float = 50.0
+    k_term: float = 50.0 * REWARD_SCALE
     # "terminate": T_max ends the episode as a failure (-k_term, discount 0), the paper's reading;
     # "truncate": a penalty-free, bootstrapped time limit
     timeout: str = "terminate"

@@ -95,18 +95,19 @@ def bekker_sinkage(params: VehicleParams, load, slice_width, wheel_width, radius
     return static_power(jnp.maximum(load, 0.0) / coeff, 1.0 / (s.n + 0.5))
 
 
-def reload_stiffness(params: VehicleParams, rut_depth, slice_width, radius, moduli_scale=1.0):
+def reload_stiffness(rut_depth, slice_width, radius, moduli_scale, unload_modulus):
     """Stiffness (N/m) of a slice on the soil's unload/reload line under a rut pressed to z_u: Wong's
-    repetitive-loading modulus k_u = k_0 + A_u z_u (k_0 = 0; ``soil.unload_modulus_au``) over the contact
-    area b sqrt(D z_u) of a rigid wheel at that sinkage (Bekker's contact length), the moduli scaled
-    with the virgin curve's: k_e = A_u b sqrt(D) z_u^(3/2) ``moduli_scale``."""
+    repetitive-loading modulus k_u = k_0 + A_u z_u (k_0 = 0; A_u = ``unload_modulus``, N/m^4, a knob:
+    ``VehicleTuning.unload_modulus_au``) over the contact area b sqrt(D z_u) of a rigid wheel at that
+    sinkage (Bekker's contact length), the moduli scaled with the virgin curve's:
+    k_e = A_u b sqrt(D) z_u^(3/2) ``moduli_scale``."""
     z = jnp.maximum(rut_depth, 0.0)
     area = slice_width * jnp.sqrt(2.0 * radius * z)
-    return moduli_scale * params.soil.unload_modulus_au * z * area
+    return moduli_scale * unload_modulus * z * area
 
 
 def soil_normal_force(
-    params: VehicleParams, sinkage, rut_depth, slice_width, wheel_width, radius, moduli_scale=1.0
+    params: VehicleParams, sinkage, rut_depth, slice_width, wheel_width, radius, moduli_scale, unload_modulus
 ):
     """Load carried by a slice sunk z into a soil column pressed to z_max before (Chrono SCM's
     elastic-plastic node law, summed over a slice). Where z >= z_max the soil yields: Bekker's virgin
@@ -117,7 +118,9 @@ def soil_normal_force(
     z_max = jnp.maximum(rut_depth, 0.0)
     virgin = bekker_normal_force(params, z, slice_width, wheel_width, radius, moduli_scale)
     yielded = bekker_normal_force(params, z_max, slice_width, wheel_width, radius, moduli_scale)
-    reload = yielded - reload_stiffness(params, z_max, slice_width, radius, moduli_scale) * (z_max - z)
+    reload = yielded - reload_stiffness(z_max, slice_width, radius, moduli_scale, unload_modulus) * (
+        z_max - z
+    )
     return jnp.where(z >= z_max, virgin, jnp.maximum(reload, 0.0))
 
 
@@ -410,7 +413,14 @@ def contact_forces(
         tuning = vehicle_tuning(params) if tuning is None else tuning
         scale = soil_moduli_scale(params, tuning, mu, depth_fraction(surface, p[2] + overlap))
         f_elastic = soil_normal_force(
-            params, into[UNDER], pressed[UNDER], layout.slice_width, layout.wheel_width, layout.radius, scale
+            params,
+            into[UNDER],
+            pressed[UNDER],
+            layout.slice_width,
+            layout.wheel_width,
+            layout.radius,
+            scale,
+            tuning.unload_modulus_au,
         )
         # Secant stiffness at the static load scales as moduli_scale^(1/(n + 1/2)); damping as its root.
         k_eff = soil_stiffness_at_static_load(params, layout) * scale ** (1.0 / (params.soil.n + 0.5))

@@ -49,7 +49,8 @@ class SoilParams:
     # the wettest clayey soil listed; values quoted from memory, not checked against a copy of the
     # book). It is Chrono SCM's elastic_K (Pa/m, "must be larger than Kphi") made to grow with the rut:
     # at the 9 cm static sinkage k_u = 12 MPa/m, ten times the virgin tangent dp/dz there, so a wheel
-    # lifts 1.4 cm of elastic rebound off a rut it made.
+    # lifts 1.4 cm of elastic rebound off a rut it made. A calibration knob over the table's span,
+    # [86e6, 503e6] N/m^4: how stiffly a rut carries the wheel that re-travels it.
     unload_modulus_au: float = 135.0e6  # A_u, N/m^4
     # Bulldozing (Wong's R_b, contact.bulldozing_resistance): the strength and weight of the same clay.
     # Wong, Table 2.3, clayey soil (Thailand) 38 % moisture, beside the moduli above: c = 4.14 kPa,
@@ -106,7 +107,12 @@ class SoilParams:
             raise ValueError(
                 f"soil.bottom_moduli_ratio must lie in [0.25, 1], got {self.bottom_moduli_ratio}"
             )
-        for name in ("unload_modulus_au", "cohesion_pa", "unit_weight_npm3", "bearing_nc", "bearing_ngamma"):
+        if not 86.0e6 <= self.unload_modulus_au <= 503.0e6:
+            raise ValueError(
+                "soil.unload_modulus_au must lie in Wong's span [86e6, 503e6] N/m^4, "
+                f"got {self.unload_modulus_au}"
+            )
+        for name in ("cohesion_pa", "unit_weight_npm3", "bearing_nc", "bearing_ngamma"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"soil.{name} must be >= 0, got {getattr(self, name)!r}")
         if not 0.0 < self.friction_angle_deg < 90.0:

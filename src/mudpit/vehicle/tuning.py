@@ -2,10 +2,10 @@
 
 :class:`~mudpit.vehicle.params.VehicleParams` is hashable and a static argument of every jitted
 program: changing any of its fields compiles the settle and the rollout again, minutes on a small CPU.
-Five of its fields are the global knobs the calibration moves (the drive's torque limits and their
-split, the soil moduli and the two wetness links). :class:`VehicleTuning` carries those five as scalar arrays
-beside the static parameters, as Brax passes its ``sys``: the step reads them as data, and a new knob
-value is a new argument, not a new program.
+Six of its fields are the global knobs the calibration moves (the drive's torque limits and their
+split, the soil moduli, the two wetness links and the rut's reload modulus). :class:`VehicleTuning`
+carries those six as scalar arrays beside the static parameters, as Brax passes its ``sys``: the step
+reads them as data, and a new knob value is a new argument, not a new program.
 
 ``VehicleParams`` stays the one place the defaults and the physical ranges live (and are checked):
 :func:`vehicle_tuning` reads the knobs out of a validated parameter set. The step's ``tuning`` argument
@@ -23,9 +23,10 @@ from mudpit.vehicle.geometry import VehicleGeometry, static_axle_loads
 from mudpit.vehicle.params import VehicleParams
 
 #: Knobs added after runs were first recorded, each at the value that reproduces the physics from
-#: before it existed (1.0: the pit bottom as soft as the rim). A stored world description without one
+#: before it existed (1.0: the pit bottom as soft as the rim; A_u: the literature value the soil map
+#: was introduced with, ``SoilParams.unload_modulus_au``). A stored world description without one
 #: of them was simulated at this value.
-NEUTRAL_KNOB_VALUES: dict[str, float] = {"bottom_moduli_ratio": 1.0}
+NEUTRAL_KNOB_VALUES: dict[str, float] = {"bottom_moduli_ratio": 1.0, "unload_modulus_au": 135.0e6}
 
 
 @jax.tree_util.register_dataclass
@@ -38,6 +39,7 @@ class VehicleTuning:
     moduli_scale: jax.Array  # factor on both Bekker moduli (-)
     mu_softening_exponent: jax.Array  # moduli x (mu_eff / mu_reference)^this (-)
     bottom_moduli_ratio: jax.Array  # moduli at the pit bottom / on the rim (-)
+    unload_modulus_au: jax.Array  # A_u of the rut's unload/reload line k_u = A_u z_u (N/m^4)
 
 
 def vehicle_tuning(params: VehicleParams) -> VehicleTuning:
@@ -54,6 +56,7 @@ def vehicle_tuning(params: VehicleParams) -> VehicleTuning:
         moduli_scale=jnp.float32(soil.moduli_scale),
         mu_softening_exponent=jnp.float32(soil.mu_softening_exponent),
         bottom_moduli_ratio=jnp.float32(soil.bottom_moduli_ratio),
+        unload_modulus_au=jnp.float32(soil.unload_modulus_au),
     )
 
 

@@ -92,7 +92,7 @@ def tiny_fit(tmp_path_factory):
         "poses": ("drum-over-centre",),
         "popsize": 2,
     }
-    fitted = calibrate.calibrate(out, 4, confirm_sets=False, planner_cells=0, **kwargs)
+    fitted = calibrate.calibrate(out, 4, confirm_sets=False, planner=False, **kwargs)
     return out, fitted, kwargs
 
 
@@ -117,11 +117,40 @@ def test_tiny_calibration_writes_its_report(tiny_fit):
 
 
 def test_only_the_first_generation_compiles(tiny_fit):
-    """Two generations of two trials, one trial per call: only the first call compiles."""
+    """Two generations of two trials, each generation one vmapped call: only the first call compiles."""
     out, _, _ = tiny_fit
     records = [json.loads(p.read_text()) for p in (out / "trials").glob("*.json")]
-    assert sum(r["compiled"] for r in records) == 1
+    compiled = [r for r in records if r["compiled"]]
+    assert 1 <= len(compiled) <= 2 and len(compiled) < len(records)  # a generation shares its call
     assert len(records) >= 3 and all(r["seconds_per_trial"] > 0.0 for r in records)
+
+
+def _outcome(escaped, climb, time=None):
+    return {"escaped": escaped, "peak_climb_m": climb, "escape_time_s": time}
+
+
+def test_the_planner_runs_where_no_fit_member_escapes():
+    record = {
+        "outcomes": {
+            "a": {"straight-1.0": _outcome(True, 0.5, 9.0), "osc-1.0-1/8s": _outcome(False, 0.3)},
+            "b": {"straight-1.0": _outcome(False, 0.2), "osc-1.0-1/8s": _outcome(False, 0.3)},
+        }
+    }
+    assert fit.unescaped_cells(record) == ["b"]
+
+
+def test_the_budget_check_counts_only_gains_beyond_noise():
+    rows = {
+        "escape": {"planner": _outcome(False, 0.40), "planner-2x": _outcome(True, 0.50, 20.0)},
+        "higher": {"planner": _outcome(False, 0.40), "planner-2x": _outcome(False, 0.42)},
+        "noise": {"planner": _outcome(False, 0.40), "planner-2x": _outcome(False, 0.405)},
+        "earlier": {"planner": _outcome(True, 0.5, 12.0), "planner-2x": _outcome(True, 0.5, 11.8)},
+        "worse": {"planner": _outcome(True, 0.5, 12.0), "planner-2x": _outcome(False, 0.45)},
+        "no planner": {"straight-1.0": _outcome(False, 0.3)},
+    }
+    check = fit.planner_budget_check(rows)
+    assert check["cells"] == 5 and check["samples"] == [16, 32]
+    assert check["doubled_better"] == ["escape", "higher"] and check["doubled_worse"] == ["worse"]
 
 
 def test_a_rerun_resumes_from_the_written_trials(tiny_fit):

@@ -24,9 +24,8 @@ Cost. The knobs enter the simulator as data (:class:`~mudpit.vehicle.tuning.Vehi
 compiled program serves every trial of a start pose: :func:`generation_outcomes` settles the starts again
 under each trial's knobs and runs every fit member, vmapped over a batch of trials. The first call
 compiles (minutes); every later one only simulates (``benchmarks/calibrate_trials.py`` prints both).
-The batch is one trial by default: on 2 CPU cores a whole generation per call was no faster per trial
-(one trial is already 272 environments x 256 steps) and took longer to compile; ``batch=popsize`` is
-there for wider machines.
+A call simulates the whole CMA-ES population (``batch``, default the population size) as one vmapped
+batch: one compiled shape for the whole fit.
 
 ``mudpit calibrate --out DIR [--budget N]`` writes, atomically:
 
@@ -54,7 +53,7 @@ from mudpit.experiments.calibration.fit import (
     fit,
     fit_scenarios,
     member_outcomes,
-    planner_cells_from,
+    unescaped_cells,
 )
 from mudpit.experiments.calibration.knobs import apply_knobs, cell_ids
 from mudpit.experiments.calibration.results import write_results
@@ -71,21 +70,23 @@ def calibrate(
     scenarios=None,
     members=FIT_MEMBERS,
     confirm_sets: bool = True,
-    planner_cells: int = 6,
+    planner: bool = True,
     progress: bool = True,
     poses: Sequence[str] = START_POSES,
     popsize: int = 6,
+    batch: int | None = None,
     workers: int = 1,
     start: Mapping[str, float] | None = None,
 ) -> dict:
     """The whole ``mudpit calibrate``: fit, then every ceiling controller at the best point, the report.
 
-    ``planner_cells``: the planner confirms the ceiling on at most this many Tables 7-8 cells, those
-    where the manoeuvres and the heuristic stay furthest below the paper's climb (it can only raise the
-    ceiling). ``confirm_sets=False`` (tests) keeps the confirmation to the fit scenarios. ``workers``:
-    processes for the confirmation's three different programs (the fit itself is one process).
-    ``start``: knob values the search starts from instead of ``base``'s (a refit from an earlier
-    optimum); the report's reference values stay ``base``'s.
+    ``planner``: the planner runs, at its budget and at twice it, on every fit scenario that no fit
+    member escapes at the best point (it can only raise the ceiling there; fit.json reports where the
+    doubled budget did better). ``confirm_sets=False`` (tests) keeps the confirmation to the fit
+    scenarios. ``batch``: trials per compiled call, default the whole CMA-ES population. ``workers``:
+    processes for the confirmation's programs (the fit itself is one process). ``start``: knob values
+    the search starts from instead of ``base``'s (a refit from an earlier optimum); the report's
+    reference values stay ``base``'s.
     """
     records = fit(
         out,
@@ -98,12 +99,13 @@ def calibrate(
         progress=progress,
         poses=poses,
         popsize=popsize,
+        batch=popsize if batch is None else batch,
         start=start,
     )
     best = min(records, key=lambda r: r["loss"])
     vehicle = apply_knobs(best["values"], base)
     best_config = dataclasses.replace(config, start_pose=best["start_pose"])
-    cells = planner_cells_from(best, planner_cells)
+    cells = unescaped_cells(best) if planner else []
     ids = None if confirm_sets else [sc.id for sc in (fit_scenarios() if scenarios is None else scenarios)]
     rows = confirm(vehicle, best_config, cells, ids=ids, workers=workers)
     return write_results(out, records, rows, base)

@@ -107,9 +107,12 @@ def fit_loss(figures: Mapping) -> float:
 
 # ---- one trial --------------------------------------------------------------------------------------------
 
-#: The members in the fit loop: the cheap part of the family that, at the literature point, reaches
-#: every climb the whole family reaches on the Tables 7-8 cells but a few centimetres.
-FIT_MEMBERS = ("straight-1.0", "straight-0.7", "rock-1.0-40/15", "long-axis-1.0")
+#: The members in the fit loop: the part of the family that reaches the whole family's ceiling on the
+#: Tables 7-8 cells and the b_m 4.8 m column. On the soil as state at the tables78-fit preset
+#: (``python benchmarks/ceiling_cells.py --out FILE``) these five are the best member in 62 of the 68
+#: (rocking at 0.7 throttle in 34, the straight climb in 21, the slow wide oscillations in 15, several
+#: tied); the heuristic (5) and three other oscillations (4) take the rest, by 1-2 cm.
+FIT_MEMBERS = ("straight-1.0", "rock-0.7-40/20", "rock-1.0-40/15", "osc-1.0-1/8s", "osc-0.7-1/8s")
 
 
 def fit_scenarios() -> list:
@@ -280,10 +283,19 @@ def fit(
 # ---- the report at the fitted point ---------------------------------------------------------------------
 
 
+#: The planner's budget check runs the same planner with twice the sampled plans (and elites).
+DOUBLED_PLANNER = dataclasses.replace(
+    CEILING_PLANNER, samples=2 * CEILING_PLANNER.samples, elites=2 * CEILING_PLANNER.elites
+)
+PLANNERS = {"planner": CEILING_PLANNER, "planner-2x": DOUBLED_PLANNER}
+
+
 def _controller_rows(vehicle: VehicleParams, config: EnvConfig, ids: Sequence[str], controller: str) -> dict:
-    """{id: {name: outcome}} of ``"family"`` (every manoeuvre), ``"heuristic"`` or ``"planner"``."""
-    if controller == "planner":
-        return {sid: {"planner": r} for sid, r in planner_outcomes(vehicle, config, ids).items()}
+    """{id: {name: outcome}} of ``"family"`` (every manoeuvre), ``"heuristic"``, or one of
+    :data:`PLANNERS`."""
+    if controller in PLANNERS:
+        rows = planner_outcomes(vehicle, config, ids, PLANNERS[controller])
+        return {sid: {controller: r} for sid, r in rows.items()}
     params = make_params([get_scenario(i) for i in ids], config, vehicle, heading_samples=1)
     if controller == "family":
         return outcome_rows(ids, FAMILY_NAMES, family_outcomes(params, family()))
@@ -301,14 +313,15 @@ def confirm(
 
     The whole manoeuvre family and the recovery heuristic run on ``ids`` (default: the interpolation
     and extrapolation sets; the straight full-throttle S.R. per set comes out of the same rollout); the
-    planner, the expensive member, runs on ``planner_cells`` only. With ``workers`` > 1 the three run in
-    parallel processes.
+    planner, the expensive member, runs on ``planner_cells`` only, at its budget and at twice it (the
+    check that the budget is enough, :func:`planner_budget_check`). With ``workers`` > 1 the programs
+    run in parallel processes.
     """
     if ids is None:
         ids = [s.id for name in ("interp", "extrap") for s in scenario_set(name)]
-    jobs = [(ids, "family"), (ids, "heuristic")] + (
-        [(list(planner_cells), "planner")] if planner_cells else []
-    )
+    jobs = [(ids, "family"), (ids, "heuristic")]
+    if planner_cells:
+        jobs += [(list(planner_cells), name) for name in PLANNERS]
     run = functools.partial(_controller_rows, vehicle, config)
     if workers > 1:
         import multiprocessing
@@ -327,16 +340,34 @@ def confirm(
     return rows
 
 
-def planner_cells_from(record: Mapping, count: int) -> list[str]:
-    """The Tables 7-8 cells where a trial's ceiling falls furthest below the paper's climb (at most
-    ``count``): there the planner may still raise the ceiling."""
-    ceiling = ceiling_table(record["outcomes"])
-    short = [
-        (ceiling[c["id"]]["peak_climb_m"] - c["paper_climb_m"], c["id"])
-        for c in paper_cells()
-        if c["id"] in ceiling
-    ]
-    return [sid for gap, sid in sorted(short)[:count] if gap < 0]
+def unescaped_cells(record: Mapping) -> list[str]:
+    """The fit scenarios (the Tables 7-8 cells and the b_m 4.8 m column) that no fit member of a trial
+    escapes: there the planner may still raise the ceiling."""
+    return [sid for sid, per in record["outcomes"].items() if not ceiling_of(per)["escaped"]]
+
+
+def beats(a: Mapping, b: Mapping, climb_tol_m: float = 0.01, time_tol_s: float = 0.5) -> bool:
+    """Whether outcome ``a`` beats ``b`` by more than noise: an escape where ``b`` has none, an escape
+    more than ``time_tol_s`` earlier, or a peak climb more than ``climb_tol_m`` higher."""
+    if a["escaped"] != b["escaped"]:
+        return a["escaped"]
+    if a["escaped"]:
+        return a["escape_time_s"] < b["escape_time_s"] - time_tol_s
+    return a["peak_climb_m"] > b["peak_climb_m"] + climb_tol_m
+
+
+def planner_budget_check(rows: Mapping[str, Mapping[str, dict]]) -> dict:
+    """Whether the planner's budget is enough: the cells where twice the sampled plans beat the planner
+    at its budget by more than noise (:func:`beats`), and where they lose to it."""
+    cells = [sid for sid, per in rows.items() if "planner" in per and "planner-2x" in per]
+    gained = [sid for sid in cells if beats(rows[sid]["planner-2x"], rows[sid]["planner"])]
+    lost = [sid for sid in cells if beats(rows[sid]["planner"], rows[sid]["planner-2x"])]
+    return {
+        "samples": [CEILING_PLANNER.samples, DOUBLED_PLANNER.samples],
+        "cells": len(cells),
+        "doubled_better": gained,
+        "doubled_worse": lost,
+    }
 
 
 def planner_outcomes(

@@ -82,6 +82,14 @@ KNOBS: tuple[Knob, ...] = (
         "water collects at the pit bottom: moduli x ratio^(depth / pit depth); Wong's Table 2.3 soils "
         "lose 2.7x or more of k_phi for a few points more moisture; 1 is no link",
     ),
+    Knob(
+        "soil.unload_modulus_au",
+        86.0e6,
+        503.0e6,
+        "N/m^4",
+        "A_u of the rut's reload line k_u = A_u z_u: Wong's repetitive-loading table spans 86,000-503,000 "
+        "kN/m^4 (loams to sand); how stiffly a rut carries a wheel that re-travels it",
+    ),
 )
 
 

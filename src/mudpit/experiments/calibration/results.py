@@ -8,13 +8,17 @@ import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from mudpit.experiments.calibration.fit import ceiling_table, fit_figures, success_rates
+from mudpit.experiments.calibration.fit import ceiling_table, fit_figures, planner_budget_check, success_rates
 from mudpit.experiments.calibration.knobs import KNOBS, knob_values
 from mudpit.experiments.store.files import atomic_write_text, save_figure
-from mudpit.tables import paper_boundaries
-from mudpit.terrain.scenarios import scenario_set
+from mudpit.tables import PAPER_TYPICAL, paper_boundaries
+from mudpit.terrain.scenarios import TYPICAL_SCENARIOS, scenario_set
 from mudpit.text import number
 from mudpit.vehicle.params import VehicleParams
+
+#: The open-loop steering oscillation the acceptance bounds (amplitude 0.6, period 2 s, full throttle):
+#: a member of the manoeuvre family, so its S.R. comes out of the confirmation's rollout.
+OPEN_LOOP_OSCILLATION = "osc-1.0-0.6/2s"
 
 # ---- writing the report -----------------------------------------------------------------------------------
 
@@ -119,9 +123,19 @@ def write_results(
     if have_sets:
         fit_json["success_rate_pct"] = {
             "straight-1.0": success_rates(rows, "straight-1.0"),
-            "heuristic": success_rates(rows, "heuristic") if "heuristic" in controllers else None,
+            **{
+                name: success_rates(rows, name) if name in controllers else None
+                for name in (OPEN_LOOP_OSCILLATION, "heuristic")
+            },
             "ceiling": success_rates(rows, None),
         }
+    if any("planner" in per for per in rows.values()):
+        fit_json["planner_budget"] = planner_budget_check(rows)
+    typical = {name: ceiling[sid] for name, sid in TYPICAL_SCENARIOS.items() if sid in ceiling}
+    fit_json["typical_pits"] = {
+        name: {**outcome, "paper_tampo": vars(PAPER_TYPICAL[(name, "TAMPO")])}
+        for name, outcome in typical.items()
+    }
     atomic_write_text(out / "fit.json", json.dumps(fit_json, indent=2))
     atomic_write_text(
         out / "residuals.csv",
