@@ -45,6 +45,13 @@ from mudpit.vehicle.multibody import (
 from mudpit.vehicle.params import G, VehicleParams
 from mudpit.vehicle.tuning import VehicleTuning, drive_loop_limits, vehicle_tuning
 
+#: The version of the simulator's laws, which a trained policy's world records beside the knobs
+#: (``experiments.store.world``), so that a policy is not evaluated, nor a run resumed, under other
+#: physics. Bump it with any change of a law that moves a trajectory. 1: the soil before it became
+#: state (compaction resistance charged against each slice's velocity, smoothed near rest); 2: the soil
+#: as state in the world (``vehicle.soil``: the rut map, resistance as a reaction at rest).
+PHYSICS_VERSION = 2
+
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)

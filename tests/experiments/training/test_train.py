@@ -163,12 +163,25 @@ def test_bad_inputs_are_refused(env):
 def test_a_world_description_that_predates_a_knob_counts_it_at_its_neutral_value():
     from mudpit.experiments.store.world import same_world
 
-    here = {"tractive_fraction": 0.45, "bottom_moduli_ratio": 1.0, "unload_modulus_au": 135.0e6}
-    assert same_world({"tractive_fraction": 0.45}, here)  # both knobs at their neutral values
-    assert not same_world({"tractive_fraction": 0.45}, {**here, "unload_modulus_au": 200.0e6})
+    here = {"physics": 2, "tractive_fraction": 0.45, "bottom_moduli_ratio": 1.0}
+    assert same_world({"physics": 2, "tractive_fraction": 0.45}, here)
     assert same_world(here, here)
-    assert not same_world({"tractive_fraction": 0.45}, {**here, "bottom_moduli_ratio": 0.8})
-    assert not same_world({"tractive_fraction": 0.40}, here)
+    assert not same_world({"physics": 2, "tractive_fraction": 0.45}, {**here, "bottom_moduli_ratio": 0.8})
+    assert not same_world({"physics": 2, "tractive_fraction": 0.40}, here)
+
+
+def test_a_world_of_other_physics_is_another_world():
+    """A description that names no physics version was recorded under the soil before it became state
+    (version 1): the same knobs in today's world are another world, and so is any other version."""
+    from mudpit.experiments.store.world import default_world, same_world
+    from mudpit.vehicle.model import PHYSICS_VERSION
+
+    here = default_world()
+    assert here["physics"] == PHYSICS_VERSION == 2
+    knobs_only = {k: v for k, v in here.items() if k != "physics"}
+    assert not same_world(knobs_only, here)
+    assert not same_world({**here, "physics": 1}, here)
+    assert same_world(dict(here), here)
 
 
 def test_set_values_take_the_declared_types_and_shape_the_run_identity(algo, env_params):

@@ -120,8 +120,9 @@ class RunDirectory(_Described):
             world, here = description.get("world"), world_description(env_params.tuning)
             if world is not None and not same_world(world, here):
                 raise checkpoint.CheckpointError(
-                    f"{run_dir} was trained in a world with other vehicle knobs ({world}) than the one it "
-                    f"would be evaluated in ({here}); evaluate it with the vehicle it was trained with"
+                    f"{run_dir} was trained in a world with other vehicle knobs or physics ({world}) than "
+                    f"the one it would be evaluated in ({here}); evaluate it with the vehicle it was trained "
+                    "with, or train it again"
                 )
         else:
             seeds, config = _seeds_from_log(run_dir, len(meta.get("episodes_per_seed", []))), {}
@@ -217,7 +218,7 @@ class Export(_Described):
         here = world_description(env_params.tuning)
         if not same_world(description["world"], here):
             raise ExportError(
-                f"the policy in {path} was trained in a world with other vehicle knobs "
+                f"the policy in {path} was trained in a world with other vehicle knobs or physics "
                 f"({description['world']}) than this one ({here}); evaluate it with the vehicle it was "
                 "trained with, or train and export a policy for this world"
             )
