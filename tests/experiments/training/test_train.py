@@ -163,8 +163,9 @@ def test_bad_inputs_are_refused(env):
 def test_a_world_description_that_predates_a_knob_counts_it_at_its_neutral_value():
     from mudpit.experiments.store.world import same_world
 
-    here = {"physics": 2, "tractive_fraction": 0.45, "bottom_moduli_ratio": 1.0}
-    assert same_world({"physics": 2, "tractive_fraction": 0.45}, here)
+    here = {"physics": 2, "tractive_fraction": 0.45, "bottom_moduli_ratio": 1.0, "unload_modulus_au": 135.0e6}
+    assert same_world({"physics": 2, "tractive_fraction": 0.45}, here)  # both knobs at their neutral values
+    assert not same_world({"physics": 2, "tractive_fraction": 0.45}, {**here, "unload_modulus_au": 200.0e6})
     assert same_world(here, here)
     assert not same_world({"physics": 2, "tractive_fraction": 0.45}, {**here, "bottom_moduli_ratio": 0.8})
     assert not same_world({"physics": 2, "tractive_fraction": 0.40}, here)
