@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mudpit.env.params import make_params
-from mudpit.experiments.calibration.fit import beats
+from mudpit.experiments.calibration.fit import beats, success_rates
 from mudpit.experiments.evaluation.outcomes import ceiling_of, episode_outcomes, outcome_rows
 from mudpit.experiments.evaluation.rollout import run_episodes
 from mudpit.experiments.evaluation.trained import RunDirectory
@@ -44,10 +44,7 @@ def main() -> None:
     ceiling_rows = json.loads(args.ceiling.read_text())
     ids = list(ceiling_rows)
     ceiling = {sid: ceiling_of(per) for sid, per in ceiling_rows.items()}
-    figures, recorded = {"ceiling": {}, "runs": {}}, {}
-    for name in ("interp", "extrap"):
-        in_set = [sid for sid in ids if sid.startswith(name + "-")]
-        figures["ceiling"][name] = round(100.0 * np.mean([ceiling[sid]["escaped"] for sid in in_set]), 2)
+    figures, recorded = {"ceiling": success_rates(ceiling_rows, None), "runs": {}}, {}
     print(f"ceiling S.R.: {figures['ceiling']}", flush=True)
     for run_dir in args.runs:
         trained = RunDirectory.read(run_dir)
@@ -62,10 +59,7 @@ def main() -> None:
             rows = {sid: per["learned"] for sid, per in outcome_rows(ids, ["learned"], outcomes).items()}
             won = [sid for sid in ids if beats(rows[sid], ceiling[sid])]
             label = f"{run_dir.name}/seed{seed}"
-            rates = {}
-            for name in ("interp", "extrap"):
-                in_set = [sid for sid in ids if sid.startswith(name + "-")]
-                rates[name] = round(100.0 * np.mean([rows[sid]["escaped"] for sid in in_set]), 2)
+            rates = success_rates({sid: {"learned": r} for sid, r in rows.items()}, "learned")
             figures["runs"][label] = {"sr_pct": rates, "beats_ceiling": won, "outcomes": rows}
             actions = np.asarray(traj["action"])
             for sid in won:
