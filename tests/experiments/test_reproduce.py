@@ -81,7 +81,9 @@ def _worker_env() -> dict:
 def _reproduce_process(plan_file, out, log):
     cmd = [sys.executable, "-m", "mudpit.cli", "reproduce", "--plan", str(plan_file), "--out", str(out)]
     with open(log, "w") as f:  # a file, not a pipe: a full pipe would block the child
-        return subprocess.Popen([*cmd, "--no-report"], stdout=f, stderr=subprocess.STDOUT, env=_worker_env())
+        return subprocess.Popen(
+            [*cmd, "--no-report", "--no-estimate"], stdout=f, stderr=subprocess.STDOUT, env=_worker_env()
+        )
 
 
 @pytest.fixture(scope="module")
@@ -156,6 +158,24 @@ def test_the_report_is_written_from_the_runs(killed_and_rerun, monkeypatch, tmp_
     assert result["trainings"] == {"first": "skipped", "second": "skipped"}
     assert calls == [{"runs_dir": out / "runs", "out_dir": out / "report", "progress": False}]
     assert lines[-1] == f"report: {out / 'report' / 'report.md'}"
+
+
+def test_the_estimate_measures_what_is_left_to_train(killed_and_rerun, tmp_path):
+    """A training not yet run is measured and scaled to its whole budget, a finished one counts 0, and the
+    estimate is written beside the plan."""
+    out = tmp_path / "half"
+    shutil.copytree(killed_and_rerun[0] / "runs" / "first", out / "runs" / "first")
+    lines = []
+    result = reproduce.estimate_plan(TINY_PLAN, out, iterations=1, echo=lines.append)
+    first, second = result["trainings"]
+    assert first == {"name": "first", "remaining_iterations": 0, "predicted_s": 0.0}
+    assert second["remaining_iterations"] == ITERATIONS["second"] and second["seeds"] == 2
+    # 24 iterations in 12 chunks of 2, all one length: one compile, 24 iterations, 12 writes
+    expected = second["compile_s"] + 24 * second["iteration_s"] + 12 * second["write_s"]
+    assert second["predicted_s"] == pytest.approx(expected, abs=0.2)
+    assert second["iteration_s"] > 0.0 and result["predicted_s"] == second["predicted_s"]
+    assert json.loads((out / "estimate.json").read_text()) == result
+    assert lines[0] == "first: finished, 0 s" and lines[-1].startswith("estimate: ")
 
 
 def test_without_the_report_module_nothing_runs(tmp_path, monkeypatch):

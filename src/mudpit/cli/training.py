@@ -59,9 +59,13 @@ def _cmd_reproduce(args) -> int:
         if args.quick
         else reproduce.full_plan()
     )
+    if args.estimate:
+        reproduce.estimate_plan(plan, out)
+        return 0
     reproduce.reproduce(
         plan,
         out,
+        estimate=not args.no_estimate,
         report=not args.no_report,
         ray=args.ray is not None,
         ray_address=args.ray or None,
@@ -110,6 +114,15 @@ def add_reproduce(sub) -> None:
     )
     reproduce.add_argument("--plan", help="a custom plan (JSON, the form OUT/plan.json records) instead")
     reproduce.add_argument("--no-report", action="store_true", help="train only; write no report")
+    reproduce.add_argument(
+        "--estimate",
+        action="store_true",
+        help="only predict the wall time of every training on this machine (a short measured run of each; "
+        "OUT/estimate.json) and stop",
+    )
+    reproduce.add_argument(
+        "--no-estimate", action="store_true", help="start training without measuring the estimate first"
+    )
     ray_help = "each training as a Ray task: a local Ray, or the cluster at ADDRESS"
     reproduce.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help=ray_help)
     reproduce.add_argument(

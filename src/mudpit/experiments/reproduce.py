@@ -246,6 +246,69 @@ def _train_task(training: dict, run_dir: str) -> dict:
     return run_training(Training.from_dict(training), Path(run_dir), show_progress=False)
 
 
+# ---- the estimate ----------------------------------------------------------------------------------------
+
+
+def estimate_training(t: Training, done_iterations: int = 0, iterations: int = 2) -> dict:
+    """The predicted wall time of training ``t`` on this machine, from a short measured run of it: its
+    own algorithm, variant, config and seeds, compiled and timed for ``iterations`` iterations
+    (:func:`mudpit.experiments.training.bench.measure_training`), scaled to its remaining iterations,
+    one log-and-checkpoint write per chunk and a compile per chunk length."""
+    from mudpit.experiments.training.bench import measure_training
+    from mudpit.experiments.training.train import plan
+
+    algo, env_params = _algorithm_and_world(t)
+    run = plan(algo, env_params, t.seeds, t.episodes, t.chunk_iterations, t.variant)
+    remaining = dataclasses.replace(run, iterations=max(run.iterations - done_iterations, 0))
+    if remaining.iterations == 0:
+        return {"name": t.name, "remaining_iterations": 0, "predicted_s": 0.0}
+    times, _ = measure_training(algo, env_params, t.seeds, iterations)
+    return {
+        "name": t.name,
+        "seeds": len(t.seeds),
+        "remaining_iterations": remaining.iterations,
+        "compile_s": round(times.compile_s, 1),
+        "iteration_s": round(times.iteration_s, 4),
+        "write_s": round(times.write_s, 2),
+        "predicted_s": round(times.predicted_wall_s(remaining), 1),
+    }
+
+
+def estimate_plan(plan: Plan, out_dir=None, *, iterations: int = 2, echo=print) -> dict:
+    """Predicted wall time of ``plan`` on this machine, training by training (a line each as it is
+    measured), from a short measured run of each; under ``out_dir`` a finished training counts 0 and an
+    unfinished one its remaining iterations. Written to ``out_dir/estimate.json`` when given."""
+    runs_dir = None if out_dir is None else Path(out_dir) / "runs"
+    rows = []
+    for t in plan.trainings:
+        status = "new" if runs_dir is None else training_status(t, runs_dir / t.name)
+        if status == "done":
+            rows.append({"name": t.name, "remaining_iterations": 0, "predicted_s": 0.0})
+        else:
+            meta = checkpoint.read_metadata(runs_dir / t.name) if status == "unfinished" else {}
+            rows.append(estimate_training(t, int(meta.get("iterations", 0)), iterations))
+        echo(_estimate_line(rows[-1]))
+    total = sum(r["predicted_s"] for r in rows)
+    echo(f"estimate: {_hours(total)} of training for the {plan.name!r} plan on this machine, plus the report")
+    result = {"plan": plan.name, "trainings": rows, "predicted_s": round(total, 1)}
+    if out_dir is not None:
+        atomic_write_text(Path(out_dir) / "estimate.json", json.dumps(result, indent=1))
+    return result
+
+
+def _hours(seconds: float) -> str:
+    return f"{seconds / 3600:.2f} h ({seconds:,.0f} s)"
+
+
+def _estimate_line(r: dict) -> str:
+    if r["remaining_iterations"] == 0:
+        return f"{r['name']}: finished, 0 s"
+    return (
+        f"{r['name']}: {r['remaining_iterations']:,} iterations of {r['seeds']} seed(s) at "
+        f"{r['iteration_s']:.3f} s, compile {r['compile_s']:.0f} s: {_hours(r['predicted_s'])}"
+    )
+
+
 # ---- the whole plan --------------------------------------------------------------------------------------
 
 
@@ -268,6 +331,7 @@ def reproduce(
     plan: Plan,
     out_dir,
     *,
+    estimate: bool = False,
     report: bool = True,
     ray: bool = False,
     ray_address: str | None = None,
@@ -278,7 +342,9 @@ def reproduce(
     """Run every training of ``plan`` not yet done under ``out_dir/runs``, then write the report.
 
     Everything is checked before anything runs: the plan file, every existing run directory, and (when
-    ``report``) that the report module is installed. Returns ``{"trainings": {name: status or
+    ``report``) that the report module is installed. With ``estimate`` the predicted wall time of each
+    training still to run is measured and printed first (:func:`estimate_plan`). Returns
+    ``{"trainings": {name: status or
     summary}, "report": path or None}``."""
     out_dir = Path(out_dir)
     runs_dir = out_dir / "runs"
@@ -298,6 +364,8 @@ def reproduce(
             todo.append(t)
     if not recorded:
         atomic_write_text(out_dir / PLAN_FILE, json.dumps(plan.to_dict(), indent=1))
+    if estimate and todo:
+        estimate_plan(plan, out_dir, echo=echo)
     if ray:
         summary |= _run_on_ray(todo, runs_dir, ray_address, ray_num_cpus, echo)
     else:

@@ -318,7 +318,7 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
 
     angles = np.linspace(-ARC_HALF_SPAN_RAD, ARC_HALF_SPAN_RAD, ARC_SAMPLES)
     sample_cos, sample_sin = jnp.asarray(np.cos(angles), dtype), jnp.asarray(np.sin(angles), dtype)
-    samples = measure(on_arc(sample_cos[:, None], sample_sin[:, None]))[0]
+    samples = jax.lax.optimization_barrier(measure(on_arc(sample_cos[:, None], sample_sin[:, None]))[0])
     deepest = jnp.argmax(samples, axis=0)
     half_steps = 2.0 * ARC_HALF_SPAN_RAD / (ARC_SAMPLES - 1) / 2.0 ** np.arange(1, ARC_REFINEMENTS + 1)
 
@@ -329,6 +329,7 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
         cos_lo, sin_lo = rotate_on_arc(cos, sin, cos_h, -sin_h)
         cos_hi, sin_hi = rotate_on_arc(cos, sin, cos_h, sin_h)
         lo_hi = measure(on_arc(jnp.stack([cos_lo, cos_hi]), jnp.stack([sin_lo, sin_hi])))[0]
+        lo_hi = jax.lax.optimization_barrier(lo_hi)
         lo, hi = lo_hi[0], lo_hi[1]
         to_lo = (lo > best) & (lo >= hi)
         to_hi = ~to_lo & (hi > best)

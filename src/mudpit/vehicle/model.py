@@ -41,6 +41,7 @@ from mudpit.vehicle.multibody import (
     quat_to_matrix,
     rear_orientation,
     rear_twist_map,
+    small_matmul,
 )
 from mudpit.vehicle.params import G, VehicleParams
 from mudpit.vehicle.tuning import VehicleTuning, drive_loop_limits, vehicle_tuning
@@ -132,8 +133,8 @@ def _joint_frames(geometry: VehicleGeometry, s: VehicleState) -> tuple[JointFram
     """Both orientations, the joint arms and the rear CG position (world)."""
     r_f = quat_to_matrix(s.quat)
     r_r = rear_orientation(r_f, s.delta, s.psi)
-    r1 = r_f @ geometry.joint_in_front
-    r2 = -(r_r @ geometry.joint_in_rear)
+    r1 = small_matmul(r_f, geometry.joint_in_front)
+    r2 = -small_matmul(r_r, geometry.joint_in_rear)
     return JointFrames(r_front=r_f, r_rear=r_r, r1=r1, r2=r2), s.pos + r1 + r2
 
 
@@ -249,7 +250,7 @@ def _substep(
     layout = geometry.layout
     frames, pos_r = _joint_frames(geometry, s)
     u = jnp.concatenate([s.vel, s.omega, s.delta_rate[None], s.psi_rate[None]])
-    twist_r = rear_twist_map(frames.r_front, frames.r_rear, frames.r1, frames.r2) @ u
+    twist_r = small_matmul(rear_twist_map(frames.r_front, frames.r_rear, frames.r1, frames.r2), u)
     vel_r, omega_r = twist_r[:3], twist_r[3:]
 
     centre, axle, vel_slices, omega_slices = _slices_world(geometry, s, frames, pos_r, omega_r, vel_r)

@@ -68,6 +68,17 @@ class SpinLoads:
     damping: jax.Array
 
 
+def small_matmul(a, b):
+    """a @ b for the small matrices (and vectors) of one machine, as an elementwise product summed over
+    the contracted axis. Vmapped over thousands of machines XLA's CPU backend runs a batched ``dot``
+    of 6 x 6 or 8 x 6 matrices as one small matrix product per machine, at a few percent of the
+    machine's arithmetic rate: a third of a sub-step went there (docs/benchmarks.md, "Where a control
+    step goes"). Written out, the product fuses with its neighbours into one vectorised loop."""
+    if b.ndim == 1:
+        return jnp.sum(a * b, axis=-1)
+    return jnp.sum(a[..., :, :, None] * b[None, :, :], axis=-2)
+
+
 def skew(v):
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     o = jnp.zeros_like(x)
@@ -93,7 +104,7 @@ def quat_integrate(q, omega_world, dt):
     dq = jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
     w1, v1 = dq[0], dq[1:]
     w2, v2 = q[0], q[1:]
-    out = jnp.concatenate([(w1 * w2 - v1 @ v2)[None], w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+    out = jnp.concatenate([(w1 * w2 - jnp.sum(v1 * v2))[None], w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
     return out / jnp.linalg.norm(out)
 
 
@@ -125,7 +136,7 @@ def rot_x(a):
 
 
 def rear_orientation(r_front, delta, psi):
-    return r_front @ rot_z(-delta) @ rot_x(psi)
+    return small_matmul(small_matmul(r_front, rot_z(-delta)), rot_x(psi))
 
 
 def rear_twist_map(r_front, r_rear, r1, r2):
@@ -169,7 +180,7 @@ def contact_damping_matrix(arms, frame, damping):
         axis=1,
     )  # (k, 3, E)
     g = jnp.concatenate([e, moment], axis=1).transpose(1, 0, 2).reshape(6, -1)  # (6, k E)
-    return (g * damping.reshape(-1)) @ g.T
+    return small_matmul(g * damping.reshape(-1), g.T)
 
 
 def generalised_accelerations(
@@ -192,26 +203,34 @@ def generalised_accelerations(
     r_front, r_rear, r1, r2 = frames.r_front, frames.r_rear, frames.r1, frames.r2
     omega_f = u[3:6]
     b_r = rear_twist_map(r_front, r_rear, r1, r2)
-    omega_r = b_r[3:] @ u
+    omega_r = small_matmul(b_r[3:], u)
     c_v, c_w = rear_bias(r_front, r_rear, r1, r2, omega_f, omega_r, u[6], u[7])
-    i_f = r_front @ front.inertia @ r_front.T
-    i_r = r_rear @ rear.inertia @ r_rear.T
+    i_f = small_matmul(small_matmul(r_front, front.inertia), r_front.T)
+    i_r = small_matmul(small_matmul(r_rear, rear.inertia), r_rear.T)
 
     v_map, w_map = b_r[:3], b_r[3:]
     front_block = jnp.block([[front.mass_kg * jnp.eye(3), jnp.zeros((3, 3))], [jnp.zeros((3, 3)), i_f]])
     front_block = front_block + dt * damping.front
-    m_mat = rear.mass_kg * v_map.T @ v_map + w_map.T @ i_r @ w_map + dt * (b_r.T @ damping.rear @ b_r)
+    m_mat = (
+        rear.mass_kg * small_matmul(v_map.T, v_map)
+        + small_matmul(small_matmul(w_map.T, i_r), w_map)
+        + dt * small_matmul(small_matmul(b_r.T, damping.rear), b_r)
+    )
     m_mat = m_mat + jnp.pad(front_block, ((0, 2), (0, 2)))
 
-    f_front = jnp.concatenate([loads.force_front, loads.torque_front - jnp.cross(omega_f, i_f @ omega_f)])
+    f_front = jnp.concatenate(
+        [loads.force_front, loads.torque_front - jnp.cross(omega_f, small_matmul(i_f, omega_f))]
+    )
     f_rear = jnp.concatenate(
         [
             loads.force_rear - rear.mass_kg * c_v,
-            loads.torque_rear - jnp.cross(omega_r, i_r @ omega_r) - i_r @ c_w,
+            loads.torque_rear - jnp.cross(omega_r, small_matmul(i_r, omega_r)) - small_matmul(i_r, c_w),
         ]
     )
-    rhs = b_r.T @ f_rear + jnp.concatenate([f_front, loads.joint])
-    k = b_r.T @ damping.spin_coupling_rear + jnp.pad(damping.spin_coupling_front, ((0, 2), (0, 0)))  # (8, 3)
+    rhs = small_matmul(b_r.T, f_rear) + jnp.concatenate([f_front, loads.joint])
+    k = small_matmul(b_r.T, damping.spin_coupling_rear) + jnp.pad(
+        damping.spin_coupling_front, ((0, 2), (0, 0))
+    )  # (8, 3)
     n = u.shape[0]
     a = jnp.block([[m_mat, dt * k], [dt * k.T, jnp.diag(spins.inertia + dt * spins.damping)]])
     delta = spd_solve(a, dt * jnp.concatenate([rhs, spins.torque]))
@@ -234,7 +253,7 @@ def contact_spin_coupling(arms, t_axis, c_t, radius, front_wheel_count):
         ]
     )  # (6, E)
     weighted = g * (-c_t * radius)
-    return jnp.einsum("ae,ew->aw", weighted, front_wheel_count)
+    return small_matmul(weighted, front_wheel_count)
 
 
 def spd_solve(m, b):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -26,7 +27,7 @@ from mudpit.agents.registry import make_algorithm
 from mudpit.agents.training import env_loop_init, env_loop_step
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.store import checkpoint
-from mudpit.experiments.training.train import CHUNK_STEPS, EpisodeLog, _programs, step_budget
+from mudpit.experiments.training.train import CHUNK_STEPS, EpisodeLog, RunPlan, _programs, step_budget
 
 
 def _timed(fn, *args, repeats: int):
@@ -39,18 +40,30 @@ def _timed(fn, *args, repeats: int):
     return out, (time.perf_counter() - t0) / repeats
 
 
-def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
+@dataclass(frozen=True)
+class TrainingTimes:
+    """What one training costs on this machine, measured (s): the compile (with the first iteration),
+    one iteration of every seed, and writing one chunk's log and checkpoint."""
+
+    compile_s: float
+    iteration_s: float
+    write_s: float
+
+    def predicted_wall_s(self, run: RunPlan) -> float:
+        """Wall time of the whole run: its iterations, a write per chunk, and a compile per distinct
+        chunk length (a last, shorter chunk is another program)."""
+        lengths = 1 if run.iterations % run.chunk_iterations == 0 else 2
+        return lengths * self.compile_s + run.iterations * self.iteration_s + run.chunks * self.write_s
+
+
+def measure_training(algo, env_params, seeds, iterations: int = 3):
+    """(times, train state, one iteration's logs) of ``algo`` on ``seeds`` (vmapped and split over the
+    devices as :func:`~mudpit.experiments.training.train.train` runs them): one-iteration chunks,
+    compiled once, then ``iterations`` timed; the log and checkpoint written once to a scratch folder."""
     if iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {iterations}")
-    env = MudPitEnv("train")
-    t0 = time.perf_counter()
-    env_params = env.default_params
-    jax.block_until_ready(env_params)
-    build_s = time.perf_counter() - t0
-    algo = make_algorithm(algo_name, env)
-    programs = _programs(algo, 1)
-    ts = programs.init((0,), env_params)
-
+    programs = _programs(algo, len(seeds))
+    ts = programs.init(tuple(seeds), env_params)
     t0 = time.perf_counter()
     ts, logs = programs.chunk(ts, env_params, 1)
     jax.block_until_ready(ts)
@@ -60,6 +73,28 @@ def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
         ts, logs = programs.chunk(ts, env_params, 1)
         jax.block_until_ready(ts)
     iteration_s = (time.perf_counter() - t0) / iterations
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        log = EpisodeLog()
+        log.add(logs, tuple(seeds), 0, algo.steps_per_iteration)
+        log.save(Path(tmp) / "episodes.npz")
+        identity = checkpoint.Identity(algo.name, "full", "bench", "bench")
+        checkpoint.save(Path(tmp), ts, identity, {"iterations": 1, "log_rows": len(log)})
+        write_s = time.perf_counter() - t0
+    return TrainingTimes(compile_s, iteration_s, write_s), ts
+
+
+def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
+    if iterations < 1:
+        raise ValueError(f"--iterations must be >= 1, got {iterations}")
+    env = MudPitEnv("train")
+    t0 = time.perf_counter()
+    env_params = env.default_params
+    jax.block_until_ready(env_params)
+    build_s = time.perf_counter() - t0
+    algo = make_algorithm(algo_name, env)
+    times, ts = measure_training(algo, env_params, (0,), iterations)
+    iteration_s = times.iteration_s
 
     num_envs = ts.loop.obs.shape[1]
     steps = algo.steps_per_iteration // num_envs
@@ -76,19 +111,10 @@ def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
     loop = env_loop_init(env, jax.random.PRNGKey(1), env_params, num_envs)
     _, simulation_s = _timed(simulate, loop, jax.random.PRNGKey(2), env_params, repeats=iterations)
 
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        log = EpisodeLog()
-        log.add(logs, (0,), 0, algo.steps_per_iteration)
-        log.save(Path(tmp) / "episodes.npz")
-        identity = checkpoint.Identity(algo.name, "full", "bench", "bench")
-        checkpoint.save(Path(tmp), ts, identity, {"iterations": 1, "log_rows": len(log)})
-        logging_s = time.perf_counter() - t0
-
     steps_per_s = algo.steps_per_iteration / iteration_s
     steps_1000 = step_budget(1000, env_params.config.t_max)
     # A run writes its log and checkpoint once per chunk (~CHUNK_STEPS steps per seed), not per iteration.
-    per_1000 = steps_1000 / steps_per_s + logging_s * steps_1000 / CHUNK_STEPS
+    per_1000 = steps_1000 / steps_per_s + times.write_s * steps_1000 / CHUNK_STEPS
     return {
         "algorithm": algo_name,
         "backend": jax.default_backend(),
@@ -96,12 +122,12 @@ def benchmark_training(algo_name: str, iterations: int = 3) -> dict:
         "num_envs": num_envs,
         "steps_per_iteration": algo.steps_per_iteration,
         "bank_build_s": round(build_s, 1),
-        "compile_s": round(compile_s, 1),
+        "compile_s": round(times.compile_s, 1),
         "iteration_s": round(iteration_s, 3),
         "env_steps_per_s": round(steps_per_s),
         "simulation_s": round(simulation_s, 3),
         "network_s": round(max(iteration_s - simulation_s, 0.0), 3),
-        "logging_s": round(logging_s, 3),
+        "logging_s": round(times.write_s, 3),
         "wall_s_per_1000_episodes": round(per_1000, 1),
         "wall_min_for_10000_episodes": round(10 * per_1000 / 60.0, 1),
     }
