@@ -11,12 +11,14 @@ from tests.helpers import EASY
 _CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
 
 
-def _run(code: str) -> str:
+def _run(code: str, **extra_env: str) -> str:
     # The suite's persistent compilation cache (tests/conftest.py), so the settling program is compiled
     # once. XLA_FLAGS is dropped: `mudpit` CLI tests set it in this process's environment (one device per
     # core), and a different device count would miss that cache and compile afresh.
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env.update(JAX_COMPILATION_CACHE_DIR=_CACHE, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5")
+    env.update(
+        JAX_COMPILATION_CACHE_DIR=_CACHE, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5", **extra_env
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout
@@ -34,6 +36,17 @@ def test_import_mudpit_registers_without_loading_jax():
     lines = out.split("\n")
     assert lines[0] == "False False"  # registration imported neither JAX nor the environment
     assert lines[1] == "mudpit.env.gym:MudPitEscapeEnv mudpit.env.gym:MudPitEscapeVectorEnv"
+
+
+def test_import_sets_the_cpu_flags_and_a_users_own_flag_wins():
+    """``import mudpit`` adds its XLA CPU flags (mudpit.CPU_FLAGS) before JAX starts, beside the user's
+    other flags; a flag the user set keeps the user's value."""
+    show = "import os, mudpit\nprint(os.environ['XLA_FLAGS'])\n"
+    assert _run(show).split() == ["--xla_cpu_experimental_ynn_fusion_type=dot"]
+    other = "--xla_force_host_platform_device_count=2"
+    assert _run(show, XLA_FLAGS=other).split() == [other, "--xla_cpu_experimental_ynn_fusion_type=dot"]
+    own = "--xla_cpu_experimental_ynn_fusion_type=dot,reduce"
+    assert _run(show, XLA_FLAGS=own).split() == [own]
 
 
 def test_module_prefixed_id_needs_no_import():

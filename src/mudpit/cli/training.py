@@ -49,6 +49,8 @@ def _cmd_reproduce(args) -> int:
 
     if args.plan and args.quick:
         raise ValueError("give --quick or --plan FILE, not both")
+    if args.estimate and args.no_estimate:
+        raise ValueError("give --estimate (only the estimate) or --no-estimate (train without it), not both")
     out = writable_directory(args.out)  # before JAX loads: a bad path fails at once
     from mudpit.experiments import reproduce
 

@@ -1,6 +1,6 @@
 """The paper's whole Section 4 in one command: every training of the protocol, then the report.
 
-``mudpit reproduce [--quick] --out DIR [--ray [ADDRESS]]``
+``mudpit reproduce [--quick] --out DIR [--ray [ADDRESS]] [--estimate | --no-estimate]``
 
 * **The plan** is data (:class:`Plan`, one :class:`Training` per run): the four algorithms with seeds
   0-4 and the four TAMPO ablations with seeds 0-2, all at the paper's 10,000-episode budget
@@ -20,8 +20,12 @@
   ``ADDRESS``. The tasks write into ``DIR`` themselves, so on a cluster ``DIR`` must be on a
   filesystem every node mounts at the same path (workers on one machine share it anyway).
 
-The plan's cost (the quick one in minutes, the full one in many hours: run it resumably, in parts, or
-on a cluster with ``--ray``) is in docs/benchmarks.md.
+* **The estimate** (``--estimate``, and printed before training unless ``--no-estimate``): each
+  training still to do is compiled and timed for two iterations and scaled to its remaining
+  iterations (:func:`estimate_plan`); written to ``DIR/estimate.json``.
+
+The plan's cost (the quick one in minutes, the full one about 9.6 h on a 2-core CPU: run it
+resumably, in parts, or on a cluster with ``--ray``) is in docs/benchmarks.md.
 """
 
 from __future__ import annotations

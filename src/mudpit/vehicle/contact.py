@@ -293,7 +293,9 @@ def deepest_disc_point(surface: PitShape | InclinedPlane, centre, axle, radius):
     Speed: a rim point is carried as the (cos, sin) of its angle and moved by angle addition with the
     trace-time constants of each halving, so nothing in the search calls a trigonometric function. The
     halvings run as a ``lax.scan``: unrolled, XLA fuses the dependent chain into one loop body that
-    recomputes each level's inputs for every use, and the search cost 2.3-2.5 times as much.
+    recomputes each level's inputs for every use, and the search cost 2.3-2.5 times as much. For the
+    same reason the measured samples pass an ``optimization_barrier``: computed once, then read by each
+    of the updates that choose among them.
 
     centre, axle: (3, E); radius: (E,). Returns (point (3, E), vertical overlap (E,), ground gradient
     (2, E) at the point).

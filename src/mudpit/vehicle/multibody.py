@@ -70,10 +70,11 @@ class SpinLoads:
 
 def small_matmul(a, b):
     """a @ b for the small matrices (and vectors) of one machine, as an elementwise product summed over
-    the contracted axis. Vmapped over thousands of machines XLA's CPU backend runs a batched ``dot``
-    of 6 x 6 or 8 x 6 matrices as one small matrix product per machine, at a few percent of the
-    machine's arithmetic rate: a third of a sub-step went there (docs/benchmarks.md, "Where a control
-    step goes"). Written out, the product fuses with its neighbours into one vectorised loop."""
+    the contracted axis. Vmapped over thousands of machines, XLA's CPU backend hands a batched ``dot``
+    of 6 x 6 or 8 x 6 matrices to its matrix library as one small product per machine, at a fraction
+    of a GFLOP/s: a fifth of a control step went there (docs/benchmarks.md, "Where a control step
+    goes"). Written out, the product is a loop fusion with its neighbours (with
+    :data:`mudpit.CPU_FLAGS`, which keeps the sum out of the library too)."""
     if b.ndim == 1:
         return jnp.sum(a * b, axis=-1)
     return jnp.sum(a[..., :, :, None] * b[None, :, :], axis=-2)

@@ -57,7 +57,7 @@ class TrainingTimes:
 
 
 def measure_training(algo, env_params, seeds, iterations: int = 3):
-    """(times, train state, one iteration's logs) of ``algo`` on ``seeds`` (vmapped and split over the
+    """(times, train state) of ``algo`` on ``seeds`` (vmapped and split over the
     devices as :func:`~mudpit.experiments.training.train.train` runs them): one-iteration chunks,
     compiled once, then ``iterations`` timed; the log and checkpoint written once to a scratch folder."""
     if iterations < 1:
