@@ -182,8 +182,8 @@ def main() -> None:
     whole = times["whole control step"]
     per_step = {name: t * (1 if name in ONCE_PER_STEP else params.substeps) for name, t in times.items()}
     rest = times["whole sub-step"] - times["contact forces (search included)"] - times["hydraulics"]
-    times["bodies, drives, integration (rest of sub-step)"] = rest
-    per_step["bodies, drives, integration (rest of sub-step)"] = rest * params.substeps
+    times["bodies, drives, integration"] = rest
+    per_step["bodies, drives, integration"] = rest * params.substeps
     print(f"{args.envs} machines, one CPU device, {params.substeps} sub-steps per control step")
     print(f"{'part':40s} {'ms per call':>12s} {'ms per control step':>20s} {'share':>7s}")
     for name, t in times.items():
