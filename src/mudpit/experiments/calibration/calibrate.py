@@ -114,17 +114,21 @@ def calibrate(
 # ---- convergence in the physics sub-step ----------------------------------------------------------------
 
 
+def straight_and_ceiling(vehicle: VehicleParams, config: EnvConfig = EnvConfig()) -> tuple[dict, dict]:
+    """The physics' fingerprint: the straight full-throttle outcomes on all 954 scenarios (by id), and
+    the fit members' ceiling on the Tables 7-8 cells (by id)."""
+    every = [s for name in ("train", "interp", "extrap") for s in scenario_set(name)]
+    cells = [get_scenario(i) for i in cell_ids()]
+    straight = member_outcomes(vehicle, every, ("straight-1.0",), config)
+    return straight, ceiling_table(member_outcomes(vehicle, cells, FIT_MEMBERS, config))
+
+
 def convergence(vehicle: VehicleParams, config: EnvConfig = EnvConfig()) -> dict:
     """Halve the physics sub-step at one parameter point: how many straight full-throttle outcomes of
     all 954 scenarios flip, and how far the fit members' ceiling on the Tables 7-8 cells moves (RMS)."""
-    every = [s for name in ("train", "interp", "extrap") for s in scenario_set(name)]
-    cells = [get_scenario(i) for i in cell_ids()]
     result = {}
     for label, dt in (("dt", vehicle.physics_dt_s), ("dt/2", vehicle.physics_dt_s / 2)):
-        v = vehicle.replace(physics_dt_s=dt)
-        straight = member_outcomes(v, every, ("straight-1.0",), config)
-        ceiling = ceiling_table(member_outcomes(v, cells, FIT_MEMBERS, config))
-        result[label] = (straight, ceiling)
+        result[label] = straight_and_ceiling(vehicle.replace(physics_dt_s=dt), config)
     (s1, c1), (s2, c2) = result["dt"], result["dt/2"]
     flips = sum(s1[i]["straight-1.0"]["escaped"] != s2[i]["straight-1.0"]["escaped"] for i in s1)
     rms = float(np.sqrt(np.mean([(c1[i]["peak_climb_m"] - c2[i]["peak_climb_m"]) ** 2 for i in c1])))
