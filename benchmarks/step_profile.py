@@ -56,32 +56,29 @@ def _timed(fn, args, bank, repeats: int) -> float:
         return jax.lax.scan(inner, (args, jnp.float32(0.0)), None, length=repeats)[0][1]
 
     compiled = jax.jit(loop)
-    jax.block_until_ready(compiled(args, bank))
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(args, bank))
-        best = min(best, time.perf_counter() - t0)
-    return best / repeats
+    return _fastest(lambda: compiled(args, bank)) / repeats
 
 
 def _timed_chain(fn, state, rest, bank, repeats: int) -> float:
     """Seconds per call of ``state = fn(bank, state, *rest)``, chained in a scan (the state, rut maps
     included, is the scan's carry and is updated in place, as in a rollout)."""
-    loop = jax.jit(
-        lambda state, rest, bank: jax.lax.scan(lambda s, _: (fn(bank, s, *rest), None), state, None, repeats)[
-            0
-        ]
-    )
-    state = loop(state, rest, bank)
-    jax.block_until_ready(state)
+
+    def loop(state, rest, bank):
+        return jax.lax.scan(lambda s, _: (fn(bank, s, *rest), None), state, None, repeats)[0]
+
+    compiled = jax.jit(loop)
+    return _fastest(lambda: compiled(state, rest, bank)) / repeats
+
+
+def _fastest(call) -> float:
+    """The fastest of three timed calls of ``call()``, after one untimed (the compile)."""
+    jax.block_until_ready(call())
     best = np.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        state = loop(state, rest, bank)
-        jax.block_until_ready(state)
+        jax.block_until_ready(call())
         best = min(best, time.perf_counter() - t0)
-    return best / repeats
+    return best
 
 
 #: The parts that run once per control step (the rest once per physics sub-step).

@@ -348,8 +348,7 @@ def reproduce(
     Everything is checked before anything runs: the plan file, every existing run directory, and (when
     ``report``) that the report module is installed. With ``estimate`` the predicted wall time of each
     training still to run is measured and printed first (:func:`estimate_plan`). Returns
-    ``{"trainings": {name: status or
-    summary}, "report": path or None}``."""
+    ``{"trainings": {name: status or summary}, "report": path or None}``."""
     out_dir = Path(out_dir)
     runs_dir = out_dir / "runs"
     if report and importlib.util.find_spec("mudpit.experiments.report") is None:
