@@ -78,10 +78,13 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_export(args) -> int:
     from mudpit.experiments.training.export import export_policy
+    from mudpit.experiments.training.train import parse_seeds
 
-    out = export_policy(args.run, args.seed, args.out, command=args.train_command, commit=args.commit)
+    seeds = None if args.seeds == "all" else parse_seeds(args.seeds)
+    out = export_policy(args.run, seeds, args.out, command=args.train_command, commit=args.commit)
     size = sum(f.stat().st_size for f in out.iterdir())
-    print(f"wrote {out} ({size / 1e6:.2f} MB): seed {args.seed} of {args.run}")
+    shown = "every seed" if seeds is None else f"seed{'s' * (len(seeds) > 1)} {args.seeds}"
+    print(f"wrote {out} ({size / 1e6:.2f} MB): {shown} of {args.run}")
     return 0
 
 
@@ -135,10 +138,12 @@ def add_reproduce(sub) -> None:
 
 def add_export(sub) -> None:
     export = sub.add_parser(
-        "export", help="one seed's inference parameters of a run, for evaluation elsewhere"
+        "export", help="seeds' inference parameters of a run, for evaluation and reports elsewhere"
     )
     export.add_argument("--run", required=True, help="run directory of `mudpit train`")
-    export.add_argument("--seed", type=int, default=0, help="the seed to export (default 0)")
+    export.add_argument(
+        "--seeds", "--seed", default="0", help="seeds to export, e.g. 0, 0-4, 0,3 or all (default 0)"
+    )
     export.add_argument("--out", required=True, help="directory to write (actor.msgpack, policy.json)")
     export.add_argument(
         "--train-command", help="the command that trained the run (default: its mudpit train)"

@@ -1,6 +1,6 @@
 """The reproduction report on a tiny real run: its files, a self-contained page, Table 6 read from the
 cached evaluations beside the paper's numbers, a rerun that evaluates nothing again, "not run" rows; an
-exported seed of that run reported as a one-seed run, with and without the training log it carries."""
+exported seed of that run reported as a one-seed run, with and without the training log it carries.
 
 import json
 import re
@@ -213,7 +213,7 @@ def exports(runs_dir, report, tmp_path_factory):
     """A folder holding seed 3 of the tiny run exported, and an out dir seeded with the first report's
     reference evaluations (same MDP and pits), so that only the export is evaluated."""
     folder = tmp_path_factory.mktemp("exports")
-    export_policy(runs_dir / "tampo", 3, folder / "tampo-seed3", command=EXPORT_COMMAND, commit="abc123")
+    export_policy(runs_dir / "tampo", [3], folder / "tampo-seed3", command=EXPORT_COMMAND, commit="abc123")
     seeded = tmp_path_factory.mktemp("seeded")
     for name in ("heuristic", "ceiling"):
         for set_name in SETS:

@@ -1,12 +1,16 @@
-"""Exported policies: an export acts as its run's seed, damaged or foreign exports are refused, and
+"""Exported policies: an export acts as its run's seeds, damaged or foreign exports are refused, an
+export of the earlier one-seed format still reads, and
 the shipped TAMPO policy loads in the default world and escapes an easy pit. The tiny run and its pits are
 test_evaluate.py's, so the modules share the run and the compiled evaluation."""
 
+import hashlib
 import json
 import shutil
 
+import jax
 import numpy as np
 import pytest
+from flax import serialization
 
 from mudpit.cli import main
 from mudpit.experiments.evaluation import evaluate as evaluation
@@ -27,7 +31,9 @@ def pits(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def export(tiny_run_dir, tmp_path_factory):
-    return export_policy(tiny_run_dir, 1, tmp_path_factory.mktemp("export"), command=COMMAND, commit="abc123")
+    return export_policy(
+        tiny_run_dir, [1], tmp_path_factory.mktemp("export"), command=COMMAND, commit="abc123"
+    )
 
 
 def _same_episode(a: dict, b: dict) -> bool:
@@ -55,6 +61,44 @@ def test_export_acts_as_its_seed_of_the_run(tiny_run_dir, export, pits):
     assert alone["run"]["trained"]["command"] == COMMAND and alone["run"]["trained"]["commit"] == "abc123"
 
 
+def test_export_of_every_seed_acts_as_the_run(tiny_run_dir, pits, tmp_path):
+    """``--seeds all``: the seeds in the run's order, every episode the run's (the same batch shape, so
+    bitwise), and the log the run's whole log, so the report reads it as the run."""
+    out = export_policy(tiny_run_dir, None, tmp_path / "all", command=COMMAND, commit="abc123")
+    trained, exported = RunDirectory.read(tiny_run_dir), Export.read(out)
+    assert exported.n_seeds == trained.n_seeds == 2 and exported.episodes == trained.episodes
+    run, alone = (
+        evaluate_trained(evaluation.env_params_for(pits, t.env_config()), t, reps=0)
+        for t in (trained, exported)
+    )
+    assert alone["seeds"] == run["seeds"] == [3, 1]
+    assert alone["episodes"] == run["episodes"]
+    log, whole = exported.training_log(), trained.training_log()
+    for column in export_files.LOG_COLUMNS:
+        np.testing.assert_array_equal(log[column], whole[column])
+
+
+def test_an_export_of_format_1_reads_as_its_one_seed(export, pits, tmp_path):
+    """The earlier format: ``"seed": 1``, episodes a number, the actor without a seed axis."""
+    old = tmp_path / "format1"
+    shutil.copytree(export, old)
+    payload = json.loads((old / export_files.DESCRIPTION_FILE).read_text())
+    stored = serialization.msgpack_restore((old / export_files.ACTOR_FILE).read_bytes())
+    actor = serialization.msgpack_serialize(jax.tree.map(lambda x: np.asarray(x)[0], stored))
+    (old / export_files.ACTOR_FILE).write_bytes(actor)
+    payload = {k: v for k, v in payload.items() if k != "seeds"} | {"format": 1, "seed": 1}
+    payload["trained"]["episodes"] = payload["trained"]["episodes"][0]
+    payload |= {"actor_bytes": len(actor), "actor_sha256": hashlib.sha256(actor).hexdigest()}
+    payload[export_files.DESCRIPTION_HASH] = export_files.description_sha256(payload)
+    (old / export_files.DESCRIPTION_FILE).write_text(json.dumps(payload))
+    new, earlier = Export.read(export), Export.read(old)
+    assert earlier.n_seeds == 1 and earlier.episodes == new.episodes
+    a, b = (
+        evaluate_trained(evaluation.env_params_for(pits, e.env_config()), e, reps=0) for e in (new, earlier)
+    )
+    assert b["seeds"] == [1] and b["episodes"] == a["episodes"]
+
+
 def test_export_holds_inference_parameters_and_its_seeds_training_log(export, tiny_run_dir):
     description = export_files.read_description(export)
     assert sorted(p.name for p in export.iterdir()) == sorted(
@@ -62,13 +106,13 @@ def test_export_holds_inference_parameters_and_its_seeds_training_log(export, ti
     )
     assert description["actor_bytes"] == (export / export_files.ACTOR_FILE).stat().st_size < 2_000_000
     assert description["log_bytes"] == (export / export_files.LOG_FILE).stat().st_size
-    assert description["run"]["world"] and description["trained"]["episodes"] > 0
+    assert description["run"]["world"] and description["trained"]["episodes"][0] > 0
     log = export_files.read_training_log(export)
     with np.load(tiny_run_dir / "episodes.npz", allow_pickle=False) as run_log:
         mine = run_log["seed"] == 1
         assert (
             set(log) == set(export_files.LOG_COLUMNS)
-            and len(log["seed"]) == description["trained"]["episodes"]
+            and [len(log["seed"])] == description["trained"]["episodes"]
         )
         for column in export_files.LOG_COLUMNS:
             np.testing.assert_array_equal(log[column], run_log[column][mine])
@@ -78,9 +122,11 @@ def test_export_of_a_non_default_run_needs_its_command(tiny_run_dir, tmp_path):
     with pytest.raises(
         export_files.ExportError, match=r"not trained on mudpit train's training set.*pass the command"
     ):
-        export_policy(tiny_run_dir, 1, tmp_path)
+        export_policy(tiny_run_dir, [1], tmp_path)
     with pytest.raises(export_files.ExportError, match=r"has seeds \[3, 1\], not 7"):
-        export_policy(tiny_run_dir, 7, tmp_path, command=COMMAND)
+        export_policy(tiny_run_dir, [1, 7], tmp_path, command=COMMAND)
+    with pytest.raises(export_files.ExportError, match=r"distinct seeds"):
+        export_policy(tiny_run_dir, [1, 1], tmp_path, command=COMMAND)
 
 
 def test_damaged_or_foreign_exports_are_refused(export, pits, tmp_path):
@@ -128,7 +174,8 @@ def test_the_shipped_policy_is_a_full_budget_tampo_run(capsys):
     log = export_files.read_training_log(
         export_files.SHIPPED_POLICY
     )  # None for an export that predates carried logs
-    assert log is None or len(log["seed"]) == description["trained"]["episodes"]
+    assert description["seeds"] == [0]
+    assert log is None or [len(log["seed"])] == description["trained"]["episodes"]
     assert (description["algorithm"], description["variant"]) == ("tampo", "full")
     assert description["run"]["episodes"] == 10_000 and description["trained"]["env_steps"] >= 2_560_000
     assert description["trained"]["command"].startswith("mudpit train --algo tampo")

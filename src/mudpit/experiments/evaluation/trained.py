@@ -5,8 +5,8 @@
   checkpoint written before descriptions were stored is read as ``mudpit train`` writes it (default
   config of its algorithm and variant, seeds from its log), and then only the state's structure,
   shapes and dtypes can be checked.
-* :class:`Export`: a ``mudpit export`` directory (:mod:`mudpit.experiments.store.export`), a one-seed
-  run whose ``policy.json`` describes it, loaded after every check of its files.
+* :class:`Export`: a ``mudpit export`` directory (:mod:`mudpit.experiments.store.export`), the exported
+  seeds of a run, which its ``policy.json`` describes, loaded after every check of its files.
 
 Both answer the same questions (the algorithm, the seeds, the MDP to test it in, its weights as a
 :class:`TrainedRun`, its training log, what its evaluations depend on), so ``mudpit evaluate`` and the
@@ -180,7 +180,7 @@ class RunDirectory(_Described):
 
 @dataclasses.dataclass(frozen=True)
 class Export(_Described):
-    """A ``mudpit export`` directory: one seed, as its checked ``policy.json`` describes it."""
+    """A ``mudpit export`` directory: the exported seeds, as its checked ``policy.json`` describes them."""
 
     path: Path
     meta: dict  # policy.json
@@ -191,11 +191,11 @@ class Export(_Described):
 
     @property
     def label(self) -> str:
-        return f"{self.meta['algorithm']}/{self.meta['variant']} (exported seed {self.meta['seed']})"
+        return f"{self.meta['algorithm']}/{self.meta['variant']} (exported {_seeds_text(self.meta['seeds'])})"
 
     @property
     def n_seeds(self) -> int:
-        return 1
+        return len(self.meta["seeds"])
 
     @property
     def env_steps(self) -> int:
@@ -203,15 +203,16 @@ class Export(_Described):
 
     @property
     def episodes(self) -> int:
-        return int(self.meta["trained"]["episodes"])
+        return int(sum(self.meta["trained"]["episodes"]))
 
     def env_config(self) -> EnvConfig:
         """The MDP the exported policy was trained on, without heading noise (a test's)."""
         return evaluation_config(EnvConfig.from_dict(self.meta["run"]["env"]))
 
     def load(self, env_params) -> TrainedRun:
-        """The policy as a one-seed :class:`TrainedRun`, after every check: format, the actor file's
-        size and hash, its arrays against the actor's, and the world."""
+        """The exported seeds' policy as a :class:`TrainedRun`, after every check: format, the actor
+        file's size and hash, its arrays against the actor's (a leading axis of one row per seed; none
+        in a format-1 export of one seed), and the world."""
         path = self.path
         payload = read_description(path)
         description = payload["run"]
@@ -229,6 +230,9 @@ class Export(_Described):
         algo = make_algorithm(payload["algorithm"], env, payload["variant"], **description["config"])
         obs = jnp.zeros(env.observation_space(env_params).shape, jnp.float32)
         template = jax.eval_shape(algo.actor.init, jax.random.PRNGKey(0), obs)
+        seeds = list(payload["seeds"])
+        if payload["format"] != 1:
+            template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((len(seeds), *x.shape), x.dtype), template)
         try:
             stored = serialization.msgpack_restore(data)
             params = serialization.from_state_dict(template, stored)
@@ -240,33 +244,40 @@ class Export(_Described):
                     f"{path / ACTOR_FILE}: an array is {np.asarray(leaf).dtype}{list(np.shape(leaf))}, the "
                     f"actor expects {ref.dtype}{list(ref.shape)}"
                 )
-        batched = jax.tree.map(lambda x: jnp.asarray(x)[None], params)
+        batched = jax.tree.map(
+            lambda x: jnp.asarray(x)[None] if payload["format"] == 1 else jnp.asarray(x), params
+        )
         meta = {k: payload[k] for k in ("algorithm", "variant", "package_version")}
-        return TrainedRun(algo.policy, batched, [payload["seed"]], {**meta, "run": description}, True)
+        return TrainedRun(algo.policy, batched, seeds, {**meta, "run": description}, True)
 
     def record(self, run: TrainedRun) -> dict:
         """What was evaluated, as the result's ``run`` says it."""
         return {
             "exported": str(self.path),
-            **{k: self.meta[k] for k in ("algorithm", "variant", "seed", "trained")},
+            **{k: self.meta[k] for k in ("algorithm", "variant", "seeds", "trained")},
         }
 
     def provenance(self, result: dict) -> str:
         trained = self.meta["trained"]
         return (
-            f"export of seed {self.meta['seed']} of `{trained['command']}` (commit {trained['commit'][:12]})"
+            f"export of {_seeds_text(self.meta['seeds'])} of `{trained['command']}` "
+            f"(commit {trained['commit'][:12]})"
         )
 
     def training_log(self) -> dict[str, np.ndarray] | None:
-        """The exported seed's log, None for an export written before exports carried one."""
+        """The exported seeds' log, None for an export written before exports carried one."""
         return read_training_log(self.path)
 
     def identity(self) -> dict:
         """What its evaluations depend on: the actor's SHA-256 and the hash of the description of the run
         it came from (its config, MDP and world)."""
-        keys = ("algorithm", "variant", "seed", "package_version", "actor_sha256")
+        keys = ("algorithm", "variant", "seeds", "package_version", "actor_sha256")
         export = {k: self.meta.get(k) for k in keys}
         return {"export": {**export, "run_hash": checkpoint.config_hash(self.meta["run"])}}
+
+
+def _seeds_text(seeds) -> str:
+    return f"seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))}"
 
 
 def read_trained(path) -> RunDirectory | Export | None:

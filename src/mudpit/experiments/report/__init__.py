@@ -25,9 +25,10 @@ and a verdict on each of the paper's claims.
 
 Decisions the paper leaves open:
 
-* **An exported policy** is a one-seed run: its Table 6 row, training curve (from the log the export
+* **An export** is a run of its exported seeds: its Table 6 row, training curve (from the log the export
   carries; an export written before exports carried one says its curve is missing) and typical pits
-  are a run's, so the shipped TAMPO policy is reported as its training run would be.
+  are a run's, so the shipped TAMPO policy is reported as a one-seed run, and an export of every seed
+  (``mudpit export --seeds all``) as its training run would be.
 * **Several runs of one algorithm.** Every run gets its own Table 6 row; the figures and the verdict use,
   per (algorithm, variant), the run with the most seeds (then the most environment steps, then the name).
 * **Reference controllers** run in the MDP the runs were trained in (all runs of one report must share

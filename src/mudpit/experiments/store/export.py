@@ -1,18 +1,26 @@
-"""The export format: one seed's inference parameters of a trained run, and the TAMPO policy that ships.
+"""The export format: the inference parameters of some or all seeds of a trained run, and the TAMPO
+policy that ships.
 
-``mudpit export --run runs/NAME --seed 0 --out DIR`` writes a directory of three files, none with
-pickle:
+``mudpit export --run runs/NAME [--seeds 0-4 | all] --out DIR`` writes a directory of three files, none
+with pickle:
 
-* ``actor.msgpack`` - the actor's flax params (``flax.serialization.msgpack_serialize``: plain arrays);
-* ``episodes.npz`` - the seed's per-episode training log, the columns of :data:`LOG_COLUMNS` that the
-  report's training curves read (``np.savez_compressed``, read with ``allow_pickle=False``);
-* ``policy.json`` - what they are: algorithm, variant and seed, the run's description (algorithm config,
-  env config, world, training scenarios, budget), the episodes the seed trained, the command that
-  trained it, the git commit it was trained at, each other file's size and SHA-256, and
+* ``actor.msgpack`` - the actor's flax params with a leading seed axis, one row per exported seed
+  (``flax.serialization.msgpack_serialize``: plain arrays);
+* ``episodes.npz`` - the exported seeds' per-episode training log, the columns of :data:`LOG_COLUMNS`
+  that the report's training curves read (``np.savez_compressed``, read with ``allow_pickle=False``);
+* ``policy.json`` - what they are: algorithm, variant and seeds, the run's description (algorithm
+  config, env config, world, training scenarios, budget), the episodes each seed trained, the command
+  that trained it, the git commit it was trained at, each other file's size and SHA-256, and
   ``description_sha256``, the SHA-256 of its own canonical JSON (sorted keys) without that field.
 
 The actor is all inference needs; the log lets the report draw the training curve of an export as it
-does a run's (:func:`read_training_log`). An export written before exports carried a log still loads and
+does a run's (:func:`read_training_log`). An export of every seed is a run's results in a few MB: the
+report, ``mudpit evaluate`` and ``mudpit view`` read it as they read the run directory (whose checkpoint
+also holds the critics, the optimiser states and, off-policy, the replay buffer), so a reproduction can
+be shared, and reported on, without its checkpoints.
+
+Format 1, the format of earlier exports, held one seed (``"seed": 0``, an actor without a seed axis); it is
+still read, as an export of that one seed. An export written before exports carried a log still loads and
 evaluates; :func:`read_training_log` then returns None.
 
 The policy has no observation normalisation of its own: Eq. (7)'s normalisation belongs to the
@@ -39,7 +47,9 @@ from pathlib import Path
 
 import numpy as np
 
-EXPORT_FORMAT = 1
+EXPORT_FORMAT = 2
+#: Format 1 held one seed: ``"seed": s``, ``trained.episodes`` a number, the actor without a seed axis.
+READ_FORMATS = (1, EXPORT_FORMAT)
 ACTOR_FILE = "actor.msgpack"
 LOG_FILE = "episodes.npz"
 DESCRIPTION_FILE = "policy.json"
@@ -64,14 +74,18 @@ def description_sha256(payload: dict) -> str:
 
 def read_description(path=SHIPPED_POLICY) -> dict:
     """An export's ``policy.json``, refused (``ExportError``) when unreadable, of another format, or
-    altered since it was exported (its ``description_sha256`` differs)."""
+    altered since it was exported (its ``description_sha256`` differs). A format-1 description is
+    returned in format 2's terms (``seeds`` a list, ``trained.episodes`` one count per seed), its
+    ``format`` field kept so that the actor is read without a seed axis."""
     file = Path(path) / DESCRIPTION_FILE
     try:
         payload = json.loads(file.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ExportError(f"exported policy {file} is unreadable ({err})") from None
-    if not isinstance(payload, dict) or payload.get("format") != EXPORT_FORMAT or "run" not in payload:
-        raise ExportError(f"{file} is not a mudpit exported policy of format {EXPORT_FORMAT}")
+    if not isinstance(payload, dict) or payload.get("format") not in READ_FORMATS or "run" not in payload:
+        raise ExportError(
+            f"{file} is not a mudpit exported policy of format {' or '.join(map(str, READ_FORMATS))}"
+        )
     if DESCRIPTION_HASH not in payload:
         raise ExportError(
             f"{file} carries no {DESCRIPTION_HASH} (written by mudpit 0.1, or the field was removed), so its "
@@ -82,6 +96,13 @@ def read_description(path=SHIPPED_POLICY) -> dict:
             f"{file} was altered after export (its {DESCRIPTION_HASH} does not match its content): an edited "
             "config would silently change every result; restore the file or export the run again"
         )
+    if payload["format"] == 1:
+        trained = {**payload["trained"], "episodes": [payload["trained"]["episodes"]]}
+        payload = {
+            **{k: v for k, v in payload.items() if k != "seed"},
+            "seeds": [payload["seed"]],
+            "trained": trained,
+        }
     return payload
 
 
@@ -103,7 +124,7 @@ def read_verified(path: Path, payload: dict, name: str, what: str) -> bytes:
 
 
 def read_training_log(path=SHIPPED_POLICY) -> dict[str, np.ndarray] | None:
-    """The exported seed's per-episode training log, {column of :data:`LOG_COLUMNS`: array}, or None
+    """The exported seeds' per-episode training log, {column of :data:`LOG_COLUMNS`: array}, or None
     for an export written before exports carried one; refused (``ExportError``) when altered."""
     path = Path(path)
     payload = read_description(path)

@@ -1,4 +1,4 @@
-"""``mudpit export --run runs/NAME --seed 0 --out DIR``: one seed of a trained run as an export.
+"""``mudpit export --run runs/NAME [--seeds 0-4 | all] --out DIR``: seeds of a trained run as an export.
 
 The files and their checks are :mod:`mudpit.experiments.store.export`'s.
 """
@@ -35,8 +35,9 @@ from mudpit.experiments.training.train import load_log, scenario_records
 from mudpit.terrain.scenarios import scenario_set
 
 
-def export_policy(run_dir, seed: int, out, *, command: str | None = None, commit: str | None = None) -> Path:
-    """Write seed ``seed`` of the ``mudpit train`` run in ``run_dir`` as an export in ``out``.
+def export_policy(run_dir, seeds, out, *, command: str | None = None, commit: str | None = None) -> Path:
+    """Write the seeds ``seeds`` (a sequence, in the order given, or None for every seed of the run in
+    its own order) of the ``mudpit train`` run in ``run_dir`` as an export in ``out``.
 
     ``command`` defaults to the ``mudpit train`` command that makes the run (its ``--set`` overrides
     included), which exists only for a run on the training set in the default world (checked: otherwise
@@ -49,26 +50,29 @@ def export_policy(run_dir, seed: int, out, *, command: str | None = None, commit
     description = meta.get("run")
     if description is None:
         raise ExportError(f"{run_dir}: its checkpoint predates stored run descriptions; train it again")
-    if seed not in description["seeds"]:
-        raise ExportError(f"{run_dir} has seeds {description['seeds']}, not {seed}")
+    seeds = list(description["seeds"]) if seeds is None else [int(s) for s in seeds]
+    missing = [s for s in seeds if s not in description["seeds"]]
+    if missing or not seeds or len(set(seeds)) != len(seeds):
+        shown = ", ".join(map(str, missing)) if missing else f"{seeds} (distinct seeds, at least one)"
+        raise ExportError(f"{run_dir} has seeds {description['seeds']}, not {shown}")
     trained = RunDirectory(run_dir, meta, str(run_dir))
     scenario = scenario_set("train")[:1]  # the state's shapes need any bank
     run = trained.load(env_params_for(scenario, trained.env_config()))
-    index = run.seeds.index(seed)
-    actor = jax.tree.map(lambda x: np.asarray(x[index]), run.params)
+    rows = np.array([run.seeds.index(s) for s in seeds])
+    actor = jax.tree.map(lambda x: np.asarray(x)[rows], run.params)
     data = serialization.msgpack_serialize(serialization.to_state_dict(actor))
-    log = _seed_log(run_dir, meta, seed)
+    log = _seeds_log(run_dir, meta, seeds)
     recorded = ", ".join(meta.get("source_commits", []))
     payload = {
         "format": EXPORT_FORMAT,
         "algorithm": meta["algorithm"],
         "variant": meta["variant"],
-        "seed": seed,
+        "seeds": seeds,
         "package_version": meta["package_version"],
         "trained": {
             "command": command or _train_command(run_dir, meta),
             "commit": commit or recorded or checkpoint.source_commit(),
-            "episodes": meta["episodes_per_seed"][index],
+            "episodes": [meta["episodes_per_seed"][run.seeds.index(s)] for s in seeds],
             "env_steps": meta["env_steps_per_seed"],
         },
         "run": description,
@@ -85,13 +89,14 @@ def export_policy(run_dir, seed: int, out, *, command: str | None = None, commit
     return out
 
 
-def _seed_log(run_dir: Path, meta: dict, seed: int) -> bytes:
-    """The :data:`LOG_COLUMNS` of the seed's episodes in the run's log, as compressed NPZ bytes."""
+def _seeds_log(run_dir: Path, meta: dict, seeds: list[int]) -> bytes:
+    """The :data:`LOG_COLUMNS` of the seeds' episodes in the run's log (the log's own row order), as
+    compressed NPZ bytes."""
     columns = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
         raise ExportError(f"{run_dir}: its episode log lacks the column(s) {missing}; train it again")
-    mine = columns["seed"] == seed
+    mine = np.isin(columns["seed"], seeds)
     buf = io.BytesIO()
     np.savez_compressed(buf, **{c: columns[c][mine] for c in LOG_COLUMNS})
     return buf.getvalue()
