@@ -224,7 +224,11 @@ def _cmd_report(args) -> int:
 def add_run(sub) -> None:
     run = sub.add_parser("run", help="the main job on its embedded default")
     run.add_argument("--out", default="results/run", help="output directory (default: results/run)")
-    run.add_argument("--ceiling", action="store_true", help="the report includes the ceiling (much longer)")
+    run.add_argument(
+        "--ceiling",
+        action="store_true",
+        help="the report adds the ceiling and the open-loop references (longer)",
+    )
     run.add_argument("--scenario-limit", type=positive_int, help="only the first N pits of each set (quick)")
     run.set_defaults(func=_cmd_run)
 
@@ -297,6 +301,6 @@ def add_report(sub) -> None:
         "--scenario-limit", type=positive_int, help="only the first N pits of each set (quick)"
     )
     report.add_argument(
-        "--no-ceiling", action="store_true", help="leave the ceiling out (nine evaluations per set)"
+        "--no-ceiling", action="store_true", help="leave the ceiling and the open-loop references out"
     )
     report.set_defaults(func=_cmd_report)

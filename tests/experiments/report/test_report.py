@@ -1,6 +1,8 @@
 """The reproduction report on a tiny real run: its files, a self-contained page, Table 6 read from the
-cached evaluations beside the paper's numbers, a rerun that evaluates nothing again, "not run" rows; an
-exported seed of that run reported as a one-seed run, with and without the training log it carries.
+cached evaluations beside the paper's numbers with the open-loop reference rows, a rerun that evaluates
+nothing again, "not run" rows, the paired table and the typical pits' replays; an exported seed of that
+run reported as a one-seed run, with and without the training log it carries; a run with --set
+overrides reported as a sensitivity run, not as TAMPO."""
 
 import json
 import re
@@ -19,6 +21,7 @@ from mudpit.experiments.report import (
     verdicts,
     write_report,
 )
+from mudpit.experiments.report.runs import REFERENCES
 from mudpit.experiments.store import checkpoint
 from mudpit.experiments.store import export as export_files
 from mudpit.experiments.training.export import export_policy
@@ -51,16 +54,21 @@ def test_files_and_a_self_contained_page(report):
     assert path == out / "report.md" and path.is_file()
     names = {p.name for p in mtimes}
     for set_name in SETS:
-        assert {f"tampo.{set_name}.json", f"heuristic.{set_name}.json", f"ceiling.{set_name}.json"} <= names
+        assert {f"{name}.{set_name}.json" for name in ("tampo", *REFERENCES)} <= names
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert "fig14_training.png" in figures and "fig17_tiers.png" in figures
     assert {f"fig{n}_{pit}_path3d.png" for pit, n in TYPICAL_FIGURES.items()} <= set(figures)
     page = (out / "report.html").read_text()
     sources = re.findall(r'src="([^"]*)"', page)
     assert len(sources) == len(figures) and all(s.startswith("data:image/png;base64,") for s in sources)
-    assert "href=" not in page and "<link" not in page  # nothing outside the page
+    assert "<link" not in page and 'src="http' not in page  # nothing outside the page is needed
+    replays = re.findall(r'href="([^"]*)"', page)  # but it links the typical pits' replay pages
+    assert replays == [f"typical/{pit}.html" for pit in TYPICAL_FIGURES]
+    for replay in replays:
+        assert "<canvas" in (out / replay).read_text() or "three" in (out / replay).read_text()
     markdown = path.read_text()
     assert all(f"](figures/{name})" in markdown for name in figures)
+    assert all(f"]({replay})" in markdown for replay in replays)
     assert "SUBSET: the first 3 pits" in markdown  # a subset report says so
 
 
@@ -93,8 +101,11 @@ def test_table6_reads_the_cached_evaluations_beside_the_paper(report):
             paper = PAPER_TABLE6[label, set_name]
             assert row[3] == row[5] == "not run" and row[6] == f"{paper.aet_s:.2f} ± {paper.aet_std:.2f}"
         assert rows["TAMPO no-terrain/not run"][3] == "not run"
-        heuristic = json.loads((out / "eval" / f"heuristic.{set_name}.json").read_text())
-        assert rows["heuristic/(reference)"][3] == document.pm(heuristic["aggregate"]["sr_pct"])
+        for name in REFERENCES:  # the heuristic, the ceiling and the open-loop manoeuvres
+            reference = json.loads((out / "eval" / f"{name}.{set_name}.json").read_text())
+            assert rows[f"{name}/(reference)"][3] == document.pm(reference["aggregate"]["sr_pct"])
+        straight = json.loads((out / "eval" / f"straight.{set_name}.json").read_text())
+        assert straight["policy"] == "straight" and straight["seeds"] == [0]
 
 
 def test_verdict_is_honest_about_missing_runs(report):
@@ -109,6 +120,11 @@ def test_verdict_is_honest_about_missing_runs(report):
     )
     assert "| TAMPO > DDPG in late-phase mean R_TAE | 0.00 vs -; P = - | inconclusive (not run) |" in verdicts
     assert "| TAMPO > PPO in the hard tercile (extrap) | P = - | inconclusive (not run) |" in verdicts
+    markdown = report[1].read_text()
+    paired = markdown.split("## TAMPO against each baseline and each ablation")[1].split("\n## ")[0]
+    for label in ("SAC", "PPO", "DDPG", "TAMPO no-terrain"):
+        assert f"| {label} | extrap | - | - | not run |" in paired
+    assert "## Sensitivity" not in markdown  # no run with overrides
 
 
 def test_a_rerun_reuses_every_cached_evaluation(report, runs_dir, capsys):
@@ -215,7 +231,7 @@ def exports(runs_dir, report, tmp_path_factory):
     folder = tmp_path_factory.mktemp("exports")
     export_policy(runs_dir / "tampo", [3], folder / "tampo-seed3", command=EXPORT_COMMAND, commit="abc123")
     seeded = tmp_path_factory.mktemp("seeded")
-    for name in ("heuristic", "ceiling"):
+    for name in REFERENCES:
         for set_name in SETS:
             path = evaluation_path(seeded, name, set_name)
             path.parent.mkdir(exist_ok=True)
@@ -299,7 +315,8 @@ def test_an_export_without_a_log_still_evaluates_and_the_report_says_its_curve_i
     assert rows["TAMPO/old"][3] == document.pm(res["aggregate"]["sr_pct"]) and res["seeds"] == [3]
     # without the ceiling: no ceiling row, and the report says it was left out
     assert "ceiling/(reference)" not in rows and "heuristic/(reference)" in rows
-    assert "The ceiling is LEFT OUT of this report" in markdown
+    assert "The ceiling and the open-loop references are LEFT OUT of this report" in markdown
+    assert "straight/(reference)" not in rows
     assert "| TAMPO > SAC in late-phase mean R_TAE | - vs -; P = - | inconclusive (not run) |" in markdown
 
 
@@ -318,3 +335,58 @@ def test_a_tampered_training_log_is_refused_by_name(exports, tmp_path):
         export_files.ExportError, match=r"run tampered: exported log .*episodes.npz is truncated"
     ):
         _report_of(tmp_path / "runs", seeded, tmp_path / "out")
+
+
+# ---- a sensitivity run -------------------------------------------------------------------------------------
+
+
+def _with_override(export, target, **config):
+    """``export`` re-described as a run trained with ``--set`` overrides of its algorithm config (the
+    actor is the same: these tests read the report's bookkeeping, not what the override would learn)."""
+    shutil.copytree(export, target)
+    payload = json.loads((target / export_files.DESCRIPTION_FILE).read_text())
+    payload["run"]["config"] |= config
+    payload[export_files.DESCRIPTION_HASH] = export_files.description_sha256(payload)
+    (target / export_files.DESCRIPTION_FILE).write_text(json.dumps(payload))
+    return target
+
+
+def test_a_run_with_overrides_is_a_sensitivity_run_not_tampo(exports, tmp_path):
+    folder, seeded = exports
+    runs = tmp_path / "runs"
+    shutil.copytree(folder / "tampo-seed3", runs / "tampo-seed3")
+    _with_override(folder / "tampo-seed3", runs / "tampo-alpha0", alpha_0=0.05)
+    markdown = _report_of(runs, seeded, tmp_path / "out").read_text()
+    rows = table6_rows(markdown, SET_TITLES["extrap"])
+    assert "TAMPO/tampo-seed3" in rows and not any("tampo-alpha0" in key for key in rows)
+    sensitivity = markdown.split("## Sensitivity")[1].split("\n## ")[0]
+    assert "| tampo-seed3 | the report's run | 1 | extrap |" in sensitivity
+    assert "| tampo-alpha0 | --set alpha_0=0.05 | 1 | extrap |" in sensitivity
+    assert "| TAMPO's rank on extrap holds across its sensitivity runs (ours, not the paper's) |" in markdown
+
+
+def _result(sr_pct: float) -> dict:
+    return {"aggregate": {"sr_pct": {"mean": sr_pct}}}
+
+
+def test_tampo_rank_counts_the_baselines_that_beat_it_and_a_changed_rank_is_reported():
+    class Named:
+        def __init__(self, name, algorithm="tampo", variant="full", overrides=None):
+            self.name, self._overrides = name, overrides or {}
+            self.trained = type("T", (), {"algorithm": algorithm, "variant": variant})()
+
+        def overrides(self):
+            return self._overrides
+
+    chosen = {("tampo", "full"): Named("tampo")} | {(a, "full"): Named(a, a) for a in ("sac", "ppo", "ddpg")}
+    results = {(n, "interp"): _result(v) for n, v in {"tampo": 50.0, "sac": 60.0, "ppo": 40.0, "ddpg": 55.0,
+                                                       "low": 30.0, "high": 70.0}.items()}  # fmt: skip
+    assert verdicts.tampo_rank(50.0, results, chosen, "interp") == 3
+    assert verdicts.tampo_rank(60.0, results, chosen, "interp") == 1  # a tie with SAC does not lose
+    sensitive = [Named("low", overrides={"alpha_0": 0.05}), Named("high", overrides={"clip_eps": 0.3})]
+    (claim,) = sections.rank_claims(sensitive, chosen, results, ("interp",))
+    assert claim[1] == "the report's run: 3; --set alpha_0=0.05: 4; --set clip_eps=0.3: 1"
+    assert claim[2] == "changes"
+    same = [Named("same", overrides={"alpha_0": 0.8})]
+    (claim,) = sections.rank_claims(same, chosen, results | {("same", "interp"): _result(52.0)}, ("interp",))
+    assert claim[2] == "holds"

@@ -3,9 +3,10 @@
 :func:`write_report` finds every run under ``RUNS`` (each direct subdirectory that is a ``mudpit train``
 run directory, holding a ``checkpoint.json``, or a ``mudpit export`` directory, holding a
 ``policy.json``; ``RUNS`` itself when it is one), evaluates each on the interpolation and extrapolation
-sets (the mean-action policy of every seed of a run, or of the exported seed:
-:func:`mudpit.experiments.evaluation.trained.evaluate_trained`) beside the recovery heuristic and the
-ceiling (without the planner), and writes
+sets (the mean-action policy of every seed of a run, or of the exported seeds:
+:func:`mudpit.experiments.evaluation.trained.evaluate_trained`) beside the reference controllers (the
+recovery heuristic, the ceiling without the planner, and the open-loop straight climb and steering
+oscillations of :data:`~mudpit.experiments.report.runs.OPEN_LOOP`), and writes
 
 * ``OUT/report.md`` and ``OUT/report.html`` (one self-contained page: its figures are embedded as
   base64 PNG data, nothing else is needed to view it), with the figures also as ``OUT/figures/*.png``;
@@ -16,12 +17,13 @@ ceiling (without the planner), and writes
   evaluation whose key still matches, so regenerating a report costs only its figures; a retrained run,
   another world or another scenario subset is evaluated again;
 * ``OUT/typical/``: the trajectories of the three typical pits of Section 4.5.1 (``mudpit view`` replays
-  them), cached likewise.
+  them), cached likewise, and ``OUT/typical/<pit>.html``, their 3-D replay on each pit.
 
 The sections follow the paper's Section 4: Table 6, training curves (Fig. 14), S.R. and A.E.T. per set
 (Figs. 15-16), S.R. per difficulty tercile (Fig. 17), the ablations (Figs. 18-20), the typical pits
 (Figs. 21-32), the performance maps and climb heights of the extrapolation set (Figs. 33-38, Tables 7-8)
-and a verdict on each of the paper's claims.
+and a verdict on each of the paper's claims, with the paired statistics and the sensitivity runs
+before the typical pits.
 
 Decisions the paper leaves open:
 
@@ -39,9 +41,18 @@ Decisions the paper leaves open:
   rule below with the seeds' late-phase means as the scores of one task.
 * **Cost**: docs/benchmarks.md gives what a first report and one regenerated from the cache took.
 * ``--sets`` and ``--scenario-limit N`` restrict the evaluation (a quick look, the tests).
-* ``--no-ceiling`` (``ceiling=False``) leaves the ceiling out: it runs the eight scripted manoeuvres and
-  the heuristic on every pit, nine policy evaluations per set, so it dominates a report of one run;
-  ``mudpit run`` leaves it out to stay short, and such a report says so.
+* ``--no-ceiling`` (``ceiling=False``) leaves the ceiling and the open-loop references out: the ceiling
+  runs the whole scripted manoeuvre family and the heuristic on every pit, so it dominates a report of
+  one run; ``mudpit run`` leaves them out to stay short, and such a report says so.
+* **Sensitivity runs.** The representative of an (algorithm, variant) is the run with the fewest
+  ``--set`` overrides of the defaults (then the most seeds, the most steps). A run with other overrides
+  than its representative (another alpha_0, say) probes a setting: it has no Table 6 row; its own
+  section lists it beside the representative, with S.R. intervals and the rank TAMPO would have with
+  that setting, and the verdict says whether TAMPO's rank holds across those settings.
+* **Paired statistics** of full TAMPO against each baseline and each ablation: the probability of
+  improvement and the S.R. difference, each with its 95 % stratified-bootstrap CI, in one table.
+* **Replays**: ``OUT/typical/<pit>.html``, the `mudpit view` page of every representative run's seed 0
+  and the heuristic on that typical pit, linked from its section.
 * **Verdict rule** (:func:`verdict_of`): a claim "A beats B" is *supported* when the 95 %
   stratified-bootstrap CI of the probability of improvement P(A > B) on success lies above 0.5, *not
   supported* when it lies below 0.5, *inconclusive* otherwise, and "inconclusive (n seeds)" when either

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.manoeuvres import FAMILY, ScriptedManoeuvre
 from mudpit.env.config import EnvConfig
 from mudpit.experiments.evaluation.evaluate import (
     env_params_for,
@@ -17,7 +18,7 @@ from mudpit.experiments.evaluation.evaluate import (
     evaluation_config,
     scenarios_of,
 )
-from mudpit.experiments.report.runs import REFERENCES, Run
+from mudpit.experiments.report.runs import OPEN_LOOP, REFERENCES, Run
 from mudpit.experiments.store.files import atomic_write_text
 from mudpit.experiments.store.world import default_world
 
@@ -119,8 +120,16 @@ def evaluate_set(
     def ceiling():
         return evaluate_ceiling(params(), None, reps=reps)
 
+    def open_loop(name):
+        member = dict(FAMILY)[OPEN_LOOP[name]]
+        return evaluate(
+            params(), ScriptedManoeuvre(), member, [0], batched_params=False, label=name, reps=reps
+        )
+
     ref_key = reference_key(config, ids, reps)
-    computes = {"heuristic": heuristic, "ceiling": ceiling}
+    computes = {"heuristic": heuristic, "ceiling": ceiling} | {
+        name: lambda name=name: open_loop(name) for name in OPEN_LOOP
+    }
     results = {
         (name, set_name): say.timed(
             f"{name} on {set_name}", evaluation_path(say.out_dir, name, set_name), ref_key, computes[name]

@@ -32,6 +32,10 @@ class Document:
     def text(self, text: str):
         self.blocks.append(("text", text))
 
+    def link(self, text: str, href: str):
+        """A line with a link to a file beside the report (``href`` relative to the report's folder)."""
+        self.blocks.append(("link", text, href))
+
     def table(self, header: list[str], rows: list[list[str]]):
         self.blocks.append(("table", header, rows))
 
@@ -47,6 +51,8 @@ class Document:
                 parts.append("#" * block[1] + " " + block[2])
             elif kind == "text":
                 parts.append(block[1])
+            elif kind == "link":
+                parts.append(f"[{block[1]}]({block[2]})")
             elif kind == "table":
                 header, rows = block[1], block[2]
                 lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -65,6 +71,8 @@ class Document:
                 parts.append(f"<h{block[1]}>{esc(block[2])}</h{block[1]}>")
             elif kind == "text":
                 parts.append(f"<p>{esc(block[1])}</p>")
+            elif kind == "link":
+                parts.append(f'<p><a href="{esc(block[2])}">{esc(block[1])}</a></p>')
             elif kind == "table":
                 head = "".join(f"<th>{esc(h)}</th>" for h in block[1])
                 body = "".join(

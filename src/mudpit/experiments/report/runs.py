@@ -13,9 +13,21 @@ from mudpit.agents import registry
 from mudpit.env.config import EnvConfig
 from mudpit.experiments.evaluation.evaluate import env_params_for
 from mudpit.experiments.evaluation.trained import Export, RunDirectory, evaluate_trained, read_trained
+from mudpit.experiments.training.overrides import config_overrides
 
+#: The open-loop references: members of the scripted manoeuvre family
+#: (:data:`mudpit.agents.manoeuvres.FAMILY`) that ignore the observation, at full throttle, by report
+#: name. The straight climb is what a policy gets without learning anything; the steering oscillations
+#: are the world's test of itself (a world in which weaving blindly escapes more pits than a learned
+#: policy rewards dithering, docs/calibration.md, "Open-loop control"): 0.6 of the steering range every
+#: 2 s is the weave that found the flaw, 1 every 8 s the best open-loop member on the interpolation set.
+OPEN_LOOP = {
+    "straight": "straight-1.0",
+    "oscillation-0.6-2s": "osc-1.0-0.6/2s",
+    "oscillation-1-8s": "osc-1.0-1/8s",
+}
 #: The reference controllers, whose evaluations the report caches under their names.
-REFERENCES = ("heuristic", "ceiling")
+REFERENCES = ("heuristic", "ceiling", *OPEN_LOOP)
 
 
 # ---- the runs ----------------------------------------------------------------------------------------------
@@ -65,6 +77,15 @@ class Run:
         """What its evaluations depend on (:meth:`RunDirectory.identity`, :meth:`Export.identity`)."""
         return self.trained.identity()
 
+    def overrides(self) -> dict[str, object]:
+        """The ``mudpit train --set`` items that made the run from its algorithm's and variant's defaults
+        ({} for a run at the defaults, and for a checkpoint that predates stored descriptions)."""
+        description = self.trained.meta.get("run")
+        if description is None:
+            return {}
+        trained = self.trained
+        return config_overrides(trained.algorithm, trained.variant, description["config"], description["env"])
+
 
 def read_run(path: Path) -> Run | None:
     """The run in directory ``path`` (a checkpoint wins over an export beside it), None if none."""
@@ -92,11 +113,30 @@ def find_runs(runs_dir) -> list[Run]:
 
 
 def representatives(runs: list[Run]) -> dict[tuple[str, str], Run]:
-    """Per (algorithm, variant) the run the figures and the verdict use: most seeds, then most steps."""
+    """Per (algorithm, variant) the run the figures and the verdict use: the fewest ``--set`` overrides
+    of the defaults, then the most seeds, then the most steps."""
     best: dict[tuple[str, str], Run] = {}
-    for run in sorted(runs, key=lambda r: (-r.trained.n_seeds, -r.trained.env_steps, r.name)):
+    order = lambda r: (len(r.overrides()), -r.trained.n_seeds, -r.trained.env_steps, r.name)  # noqa: E731
+    for run in sorted(runs, key=order):
         best.setdefault((run.trained.algorithm, run.trained.variant), run)
     return best
+
+
+def sensitivity_runs(runs: list[Run], chosen: dict[tuple[str, str], Run]) -> list[Run]:
+    """The runs trained with other ``--set`` overrides than their (algorithm, variant)'s representative
+    (another alpha_0, say), by name: they probe a setting, and have their own section."""
+    return [r for r in runs if r.overrides() != chosen[r.trained.algorithm, r.trained.variant].overrides()]
+
+
+def setting_of(run: Run, representative: Run) -> dict[str, object]:
+    """The ``--set`` items in which ``run`` differs from its representative."""
+    base = representative.overrides()
+    return {k: v for k, v in run.overrides().items() if base.get(k, _UNSET) != v} | {
+        k: "default" for k in base if k not in run.overrides()
+    }
+
+
+_UNSET = object()
 
 
 def row_order() -> list[tuple[str, str]]:

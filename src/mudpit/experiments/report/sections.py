@@ -10,7 +10,6 @@ import numpy as np
 
 from mudpit.agents import registry
 from mudpit.experiments.evaluation.statistics import (
-    mean_difference,
     mean_std,
     paired_interval,
     probability_of_improvement,
@@ -23,8 +22,16 @@ from mudpit.experiments.report.document import (
     new_figure,
     pm,
 )
-from mudpit.experiments.report.runs import REFERENCES, label_of, row_order
-from mudpit.experiments.report.verdicts import chain_verdict, gap_verdict, pairwise, pi_text, verdict_of
+from mudpit.experiments.report.runs import REFERENCES, label_of, row_order, setting_of
+from mudpit.experiments.report.verdicts import (
+    chain_verdict,
+    gap_verdict,
+    pairwise,
+    pi_text,
+    sr_difference,
+    tampo_rank,
+    verdict_of,
+)
 from mudpit.tables import (
     PAPER_HARD_TIER_SR_PCT,
     PAPER_LATE_R_TAE_TAMPO,
@@ -33,6 +40,7 @@ from mudpit.tables import (
 from mudpit.terrain.scenarios import TIERS, tier_thresholds
 from mudpit.text import number
 
+TAMPO = ("tampo", "full")
 #: Fig. 14's inset averages episodes 8k-10k of 10k: the last fifth of the budget.
 LATE_PHASE_FRACTION = 0.2
 TRAINING_CURVE_BINS = 40
@@ -61,7 +69,10 @@ def table6(doc: Document, runs, results, sets, references=REFERENCES):
         "of the set). Paper: Table 6 as printed. S.R. in %, A.E.T. in s over successful episodes only, "
         "A.C.R. the mean return. heuristic: the recovery heuristic (deterministic, one episode per pit); "
         "ceiling: per pit the best of the scripted manoeuvre family and the heuristic (an escape beats "
-        "none, then the earlier escape, then the higher climb), without the CEM planner."
+        "none, then the earlier escape, then the higher climb), without the CEM planner; straight: the "
+        "full-throttle straight climb; oscillation-A-Ps: full throttle with the steering action A sin(2 pi "
+        "t / P s), open loop (the world's check on itself: weaving blind should not beat a learned policy). "
+        "Runs trained with `--set` overrides are in the sensitivity section, not here."
     )
     by_key: dict = {}
     for run in runs:
@@ -297,14 +308,102 @@ def ablation_section(doc: Document, chosen, results, sets, reps):
         },
         references=(),
     )
+    doc.text("The probability that full TAMPO beats each variant is in the next section's table.")
+
+
+def paired_section(doc: Document, chosen, results, sets, reps):
+    """P(TAMPO > X) with its interval for every baseline and every ablation X, and the S.R. gap."""
+    doc.heading("TAMPO against each baseline and each ablation")
+    doc.text(
+        "P(TAMPO > X): the probability of improvement on success (per pit the chance that a seed of full "
+        "TAMPO escapes where a seed of X does not, ties half, averaged over the pits) with its 95 % "
+        "stratified-bootstrap CI; the S.R. difference TAMPO - X in points with its CI, resampled alike; "
+        "'TAMPO better' reads P by the verdict rule (below)."
+    )
     rows = []
-    for key in ablations:
+    for key in [k for k in row_order() if k != TAMPO]:
         for s in sets:
-            ci, n = pairwise(results, chosen, ("tampo", "full"), key, s, reps)
+            ci, n = pairwise(results, chosen, TAMPO, key, s, reps)
+            diff, _ = sr_difference(results, chosen, TAMPO, key, s, reps)
+            run = TAMPO in chosen and key in chosen
             rows.append(
-                [label_of(key), s, pi_text(ci), verdict_of(ci, n, 0.5) if key in chosen else "not run"]
-            )
-    doc.table(["variant", "set", "P(full TAMPO > variant) on success [95 % CI]", "full TAMPO better"], rows)
+                [label_of(key), s, pi_text(ci), interval_text(diff) if diff else "-",
+                 verdict_of(ci, n, 0.5) if run else "not run"]
+            )  # fmt: skip
+    doc.table(
+        ["X", "set", "P(TAMPO > X) on success [95 % CI]", "S.R. TAMPO - X, points [95 % CI]", "TAMPO better"],
+        rows,
+    )
+
+
+# ---- 5. sensitivity --------------------------------------------------------------------------------------
+
+
+def sensitivity_rows(sensitive, chosen, results, set_name: str) -> list[tuple[str, object, int | None]]:
+    """(setting, run, TAMPO's rank were the run TAMPO) for the representative TAMPO run and every
+    sensitivity run of full TAMPO on a set; the rank is None where a run is of another algorithm."""
+    rows = [("the report's run", chosen[TAMPO])] if TAMPO in chosen else []
+    rows += [
+        (overrides_text(setting_of(r, chosen[r.trained.algorithm, r.trained.variant])), r) for r in sensitive
+    ]
+    out = []
+    for setting, run in rows:
+        mean = results[run.name, set_name]["aggregate"]["sr_pct"]["mean"]
+        is_tampo = (run.trained.algorithm, run.trained.variant) == TAMPO
+        out.append((setting, run, tampo_rank(mean, results, chosen, set_name) if is_tampo else None))
+    return out
+
+
+def overrides_text(overrides: dict) -> str:
+    return " ".join(f"--set {k}={v}" for k, v in overrides.items())
+
+
+def sensitivity_section(doc: Document, sensitive, chosen, results, sets):
+    """The runs trained with ``--set`` overrides beside the run at the defaults: S.R. with intervals and
+    the rank TAMPO would have with each setting."""
+    if not sensitive:
+        return
+    doc.heading("Sensitivity: runs with overridden hyperparameters")
+    doc.text(
+        "Each row a run trained with the `--set` overrides it names, against the run of its algorithm "
+        "that the rest of the report uses (the first row, TAMPO's). S.R. mean and IQM over its seeds and "
+        "pits with 95 % stratified-bootstrap CIs; rank: full TAMPO's place among TAMPO, SAC, PPO and "
+        "DDPG by mean S.R. on the set, were this run TAMPO (1 the best; '-' for a run of another "
+        "algorithm or variant)."
+    )
+    rows = []
+    for s in sets:
+        for setting, run, rank in sensitivity_rows(sensitive, chosen, results, s):
+            res = results[run.name, s]
+            est = (res.get("intervals") or {}).get("success")
+            rows.append(
+                [run.name, setting, str(run.trained.n_seeds), s, pm(res["aggregate"]["sr_pct"]),
+                 ci_pct(est["mean"]) if est else "-", ci_pct(est["iqm"]) if est else "-",
+                 "-" if rank is None else str(rank)]
+            )  # fmt: skip
+    doc.table(
+        ["run", "setting", "seeds", "set", "S.R. % mean ± std", "S.R. mean % [95 % CI]",
+         "S.R. IQM % [95 % CI]", "TAMPO's rank"],
+        rows,
+    )  # fmt: skip
+
+
+def rank_claims(sensitive, chosen, results, sets) -> list[list[str]]:
+    """Per set: does TAMPO's rank among the four hold across its sensitivity runs? (Not a claim of the
+    paper: how far the verdict rests on one setting of TAMPO's hyperparameters.)"""
+    rows = []
+    for s in sets:
+        ranked = [(setting, rank) for setting, _, rank in sensitivity_rows(sensitive, chosen, results, s)]
+        ranked = [(setting, rank) for setting, rank in ranked if rank is not None]
+        if len(ranked) < 2:
+            continue
+        figure = "; ".join(f"{setting}: {rank}" for setting, rank in ranked)
+        holds = len({rank for _, rank in ranked}) == 1
+        rows.append(
+            [f"TAMPO's rank on {s} holds across its sensitivity runs (ours, not the paper's)", figure,
+             "holds" if holds else "changes"]
+        )  # fmt: skip
+    return rows
 
 
 def late_r_tae_claims(chosen, order, reps: int) -> list[list[str]]:
@@ -331,7 +430,7 @@ def late_r_tae_claims(chosen, order, reps: int) -> list[list[str]]:
     return rows
 
 
-def verdict_section(doc: Document, chosen, results, sets, reps):
+def verdict_section(doc: Document, chosen, results, sets, reps, sensitive=()):
     doc.heading("Verdict on the paper's claims")
     doc.text(
         "Rule: a claim 'A beats B' is supported when the 95 % stratified-bootstrap CI of the probability of "
@@ -341,7 +440,9 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
         "'inconclusive (n seeds)' or 'inconclusive (not run)'. A gap claim is supported when the CI of our "
         "S.R. difference holds the paper's gap and excludes 0, not supported when it excludes the paper's "
         "gap, inconclusive when it holds both. A chain (ordering) is supported when every link is, not "
-        "supported when any link is not, inconclusive otherwise."
+        "supported when any link is not, inconclusive otherwise. The last rows, where sensitivity runs "
+        "exist, are not the paper's claims: whether TAMPO's rank by mean S.R. is the same with each setting "
+        "(holds) or not (changes)."
     )
     order = [(a, "full") for a in registry.PAPER_ALGORITHMS]
     rows = []
@@ -358,18 +459,7 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
             if paper_a is None or paper_b is None:
                 continue
             paper_gap = paper_a.sr_pct - paper_b.sr_pct
-            present = ("tampo", "full") in chosen and b in chosen
-            ci = (
-                [
-                    None if v is None else 100.0 * v
-                    for v in mean_difference(
-                        results[chosen["tampo", "full"].name, s], results[chosen[b].name, s], "success", reps
-                    )
-                ]
-                if present
-                else None
-            )
-            n = min(chosen["tampo", "full"].trained.n_seeds, chosen[b].trained.n_seeds) if present else 0
+            ci, n = sr_difference(results, chosen, TAMPO, b, s, reps)
             verdict = gap_verdict(ci, n, paper_gap)
             ours = f"ours {interval_text(ci)}" if ci else "ours -"
             rows.append(
@@ -401,4 +491,5 @@ def verdict_section(doc: Document, chosen, results, sets, reps):
                     verdict_of(ci, n, 0.5),
                 ]
             )
+    rows += rank_claims(sensitive, chosen, results, sets)
     doc.table(["claim", "our figure", "verdict"], rows)

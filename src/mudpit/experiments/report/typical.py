@@ -12,18 +12,14 @@ from mudpit.agents import registry
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.env.functional import ZONES
 from mudpit.experiments.evaluation.evaluate import env_params_for, episode_metrics
-from mudpit.experiments.evaluation.rollout import (
-    read_trajectory,
-    run_episodes,
-    trajectory_arrays,
-    write_trajectory,
-)
+from mudpit.experiments.evaluation.rollout import episode_files, read_trajectory, run_episodes
 from mudpit.experiments.evaluation.statistics import finite_or_none
 from mudpit.experiments.report.cache import reference_key, run_key
 from mudpit.experiments.report.document import Document, new_figure
 from mudpit.experiments.report.runs import label_of
 from mudpit.experiments.report.sections import bar_groups
 from mudpit.experiments.store.files import atomic_write_text
+from mudpit.experiments.viewer.page import REPLAY_META, write_html
 from mudpit.tables import PAPER_TYPICAL
 from mudpit.terrain.pit import height
 from mudpit.terrain.scenarios import TYPICAL_SCENARIOS
@@ -49,7 +45,12 @@ def typical_episodes(name: str, load, pits_params, key_fields: dict, say) -> dic
     pits = list(TYPICAL_SCENARIOS)
     summary_path = typical_path(say.out_dir, name)
     folder = summary_path.parent
-    key = {**key_fields, "scenarios": [TYPICAL_SCENARIOS[p] for p in pits]}
+    # the trajectories carry what the replay page reads (an older report's lack the outcome)
+    key = {
+        **key_fields,
+        "scenarios": [TYPICAL_SCENARIOS[p] for p in pits],
+        "trajectory_meta": sorted(REPLAY_META),
+    }
     try:
         stored = json.loads(summary_path.read_text())
         if stored.get("cache_key") == key:
@@ -59,7 +60,7 @@ def typical_episodes(name: str, load, pits_params, key_fields: dict, say) -> dic
     except (OSError, ValueError, KeyError, AttributeError):  # absent, corrupt or stale: run them again
         pass
     env_params = pits_params()
-    scenarios, dt = env_params.bank.scenarios, env_params.config.dt
+    dt = env_params.config.dt
     policy, params = load(env_params)
     traj = jax.tree.map(
         np.asarray, run_episodes(env_params, policy, params, jax.random.PRNGKey(0), [0, 1, 2])
@@ -74,10 +75,9 @@ def typical_episodes(name: str, load, pits_params, key_fields: dict, say) -> dic
             "mean_adhesion": finite_or_none(figures["mean_adhesion"][i]),
             "dwell": {z: finite_or_none(figures["dwell"][i, k]) for k, z in enumerate(ZONES)},
         }
-        arrays = trajectory_arrays(traj, i, dt)
-        meta = {"policy": name, "scenario": scenarios[i].id, "depth_m": scenarios[i].depth, "dt_s": dt}
-        write_trajectory(folder / f"{name}.{p}.npz", arrays, meta)
-        out[p] = (read_trajectory(folder / f"{name}.{p}.npz")[0], metrics[p])
+    paths = episode_files(env_params, traj, [folder / f"{name}.{p}.npz" for p in pits], {"policy": name})
+    for p, path in zip(pits, paths, strict=True):
+        out[p] = (read_trajectory(path)[0], metrics[p])
     atomic_write_text(summary_path, json.dumps({"cache_key": key, "metrics": metrics}))
     say.evaluated.append(summary_path.name)
     return out
@@ -99,7 +99,7 @@ def typical_section(doc: Document, chosen, config, say):
             built.append(env_params_for([get_scenario(sid) for sid in TYPICAL_SCENARIOS.values()], config))
         return built[0]
 
-    episodes = {}
+    episodes, names = {}, []
     for key in [(a, "full") for a in registry.PAPER_ALGORITHMS]:
         if key in chosen:
             run = chosen[key]
@@ -107,13 +107,23 @@ def typical_section(doc: Document, chosen, config, say):
             episodes[label_of(key)] = typical_episodes(
                 run.name, run.seed0_policy, pits_params, key_fields, say
             )
+            names.append(run.name)
     heuristic = lambda _: (RecoveryHeuristic(), ())  # noqa: E731
     key_fields = reference_key(config, [], 0)
     episodes["heuristic"] = typical_episodes("heuristic", heuristic, pits_params, key_fields, say)
+    names.append("heuristic")
+    folder = typical_path(say.out_dir, "heuristic").parent
     for pit, sid in TYPICAL_SCENARIOS.items():
         scenario = get_scenario(sid)
         first_figure = TYPICAL_FIGURES[pit]
         doc.heading(f"{pit}: mu_base {scenario.mu_base}, d {scenario.depth} m, b_m {scenario.b_m} m", 3)
+        trajectories = [f"{name}.{pit}.npz" for name in names]
+        replay = write_html([folder / t for t in trajectories], folder / f"{pit}.html")
+        doc.link(
+            f"3-D replay of every policy above on the {pit} pit (typical/{replay.name}; the same page as "
+            f"`mudpit view {' '.join(trajectories)} --out {replay.name}` in typical/)",
+            f"typical/{replay.name}",
+        )
         _typical_figures(doc, pit, first_figure, scenario, {lbl: ep[pit] for lbl, ep in episodes.items()})
         rows = []
         for label, ep in episodes.items():

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mudpit.experiments.evaluation.statistics import compare
+from mudpit.experiments.evaluation.statistics import compare, mean_difference
 from mudpit.experiments.report.document import interval_text
 
 
@@ -58,3 +58,24 @@ def chain_verdict(verdicts: list[str]) -> str:
     if all(v == "supported" for v in verdicts):
         return "supported"
     return "not supported" if "not supported" in verdicts else next(v for v in verdicts if v != "supported")
+
+
+def sr_difference(results, chosen, a_key, b_key, set_name, reps, tier=None):
+    """(A's S.R. minus B's in points as [lo, point, hi] or None, the smaller seed count)."""
+    if a_key not in chosen or b_key not in chosen:
+        return None, 0
+    a, b = results[chosen[a_key].name, set_name], results[chosen[b_key].name, set_name]
+    if tier is not None:
+        a, b = restrict_to_tier(a, tier), restrict_to_tier(b, tier)
+    ci = [None if v is None else 100.0 * v for v in mean_difference(a, b, "success", reps)]
+    return ci, min(len(a["seeds"]), len(b["seeds"]))
+
+
+def tampo_rank(sr_pct: float, results, chosen, set_name: str) -> int:
+    """TAMPO's place (1 the best) among the paper's four algorithms on a set by mean S.R., were its
+    mean S.R. ``sr_pct``: one plus the baselines run that beat it."""
+    from mudpit.agents import registry
+
+    others = [(a, "full") for a in registry.PAPER_ALGORITHMS if a != "tampo"]
+    means = [results[chosen[k].name, set_name]["aggregate"]["sr_pct"]["mean"] for k in others if k in chosen]
+    return 1 + sum(m > sr_pct for m in means)

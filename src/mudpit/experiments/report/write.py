@@ -10,12 +10,14 @@ from mudpit.experiments.evaluation.statistics import BOOTSTRAP_REPS
 from mudpit.experiments.report.cache import EVAL_SETS, ProgressLog, common_config, evaluate_all
 from mudpit.experiments.report.document import Document
 from mudpit.experiments.report.maps import maps_section
-from mudpit.experiments.report.runs import REFERENCES, find_runs, representatives
+from mudpit.experiments.report.runs import REFERENCES, find_runs, representatives, sensitivity_runs
 from mudpit.experiments.report.sections import (
     LATE_PHASE_FRACTION,
     ablation_section,
+    paired_section,
     performance_section,
     runs_table,
+    sensitivity_section,
     table6,
     training_section,
     verdict_section,
@@ -57,7 +59,7 @@ def write_report(
     runs = find_runs(runs_dir)
     config = common_config(runs)
     say(f"report on {len(runs)} run(s) under {runs_dir}: {', '.join(r.name for r in runs) or 'none'}")
-    references = REFERENCES if ceiling else tuple(r for r in REFERENCES if r != "ceiling")
+    references = REFERENCES if ceiling else ("heuristic",)
     # the bar's steps: every evaluation, then every section of the document
     sections = 5 + ("extrap" in sets)
     with say.steps(len(sets) * (len(references) + len(runs)) + sections):
@@ -72,6 +74,7 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
     out_dir, ceiling = say.out_dir, "ceiling" in references
     results = evaluate_all(runs, config, sets, scenario_limit, reps, say, references)
     chosen = representatives(runs)
+    sensitive = sensitivity_runs(runs, chosen)
 
     doc = Document(out_dir / "figures")
     import mudpit
@@ -85,13 +88,13 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
         + (
             ""
             if ceiling
-            else " The ceiling is LEFT OUT of this report (`mudpit report --no-ceiling`, or `mudpit run` "
-            "without --ceiling): its eight scripted manoeuvres and the heuristic on every pit cost nine "
-            "policy evaluations per set."
+            else " The ceiling and the open-loop references are LEFT OUT of this report (`mudpit report "
+            "--no-ceiling`, or `mudpit run` without --ceiling): the ceiling's scripted manoeuvres and the "
+            "heuristic on every pit cost many policy evaluations per set."
         )
     )
     runs_table(doc, runs, results, sets[0])
-    table6(doc, runs, results, sets, references)
+    table6(doc, [r for r in runs if r not in sensitive], results, sets, references)
     doc.heading("Training curves (Fig. 14)")
     with say.step("training curves (Fig. 14)"):
         training_section(
@@ -117,13 +120,15 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
         )
     with say.step("ablations (Figs. 18-20)"):
         ablation_section(doc, chosen, results, sets, reps)
+    paired_section(doc, chosen, results, sets, reps)
+    sensitivity_section(doc, sensitive, chosen, results, sets)
     with say.step("typical pits (Figs. 21-32)"):
         typical_section(doc, chosen, config, say)
     if "extrap" in sets:
         with say.step("performance maps (Figs. 33-38)"):
             maps_section(doc, chosen, results)
     with say.step("verdict on the paper's claims"):
-        verdict_section(doc, chosen, results, sets, reps)
+        verdict_section(doc, chosen, results, sets, reps, sensitive)
     doc.text(
         f"Evaluations computed this time: {len(say.evaluated)}; reused from {out_dir / 'eval'}: "
         f"{len(say.reused)}; report written in {time.perf_counter() - t0:.0f} s."
