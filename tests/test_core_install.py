@@ -111,7 +111,10 @@ def test_the_main_job_runs_without_any_extra(tmp_path):
             assert res["intervals"]["success"]["mean"][1] is not None
         assert not evaluation_path(report, "ceiling", set_name).exists()  # left out without --ceiling
     markdown = (report / "report.md").read_text()
-    assert "The ceiling is LEFT OUT" in markdown and "| TAMPO | tampo | 1 |" in markdown
+    assert (
+        "The ceiling and the open-loop references are LEFT OUT" in markdown
+        and "| TAMPO | tampo | 1 |" in markdown
+    )
     assert f"report: {report / 'report.md'}" in out and (report / "report.html").is_file()
     for sid in TYPICAL_SCENARIOS.values():
         assert (tmp_path / sid / "pit.png").exists() and sid in out
