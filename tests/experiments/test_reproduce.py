@@ -14,6 +14,7 @@ import time
 import types
 
 import jax
+import numpy as np
 import pytest
 
 from mudpit.experiments import reproduce
@@ -35,8 +36,13 @@ def test_full_plan_is_section_4():
     assert list(by_name)[:4] == ["tampo", "sac", "ppo", "ddpg"]
     assert all(by_name[a].seeds == (0, 1, 2, 3, 4) for a in ("tampo", "sac", "ppo", "ddpg"))
     ablations = {"tampo-no-uncertainty", "tampo-no-progress", "tampo-no-terrain", "tampo-fixed-alpha"}
-    assert set(by_name) - {"tampo", "sac", "ppo", "ddpg"} == ablations
-    assert all(len(by_name[a].seeds) >= 3 and by_name[a].algo == "tampo" for a in ablations)
+    probes = {"tampo-alpha_0-0.05", "tampo-alpha_0-0.8", "tampo-clip_eps-0.1", "tampo-clip_eps-0.3"}
+    assert set(by_name) - {"tampo", "sac", "ppo", "ddpg"} == ablations | probes
+    assert all(len(by_name[a].seeds) >= 3 and by_name[a].algo == "tampo" for a in ablations | probes)
+    assert by_name["tampo-clip_eps-0.1"].command("out/runs") == (
+        "mudpit train --algo tampo --seeds 0,1,2 --episodes 10000 --set clip_eps=0.1 "
+        "--out out/runs/tampo-clip_eps-0.1"
+    )
     assert {t.episodes for t in plan.trainings} == {10_000}
     assert all(t.is_command_line for t in plan.trainings)
     assert by_name["tampo-no-terrain"].command("out/runs") == (
@@ -45,10 +51,10 @@ def test_full_plan_is_section_4():
     )
 
 
-def test_quick_plan_has_the_same_trainings_on_a_small_budget():
+def test_quick_plan_has_the_algorithms_and_ablations_on_a_small_budget():
     full, quick = reproduce.full_plan(), reproduce.quick_plan()
     strip = lambda t: (t.name, t.algo, t.variant)  # noqa: E731
-    assert [strip(t) for t in quick.trainings] == [strip(t) for t in full.trainings]
+    assert [strip(t) for t in quick.trainings] == [strip(t) for t in full.trainings if not t.config]
     assert all(t.episodes < 1000 and len(t.seeds) >= 1 for t in quick.trainings)
 
 
@@ -199,3 +205,22 @@ def test_trainings_run_as_ray_tasks(tmp_path):
         assert result["trainings"][t.name]["env_steps_per_seed"] == t.episodes * t.t_max
         assert checkpoint.read_metadata(tmp_path / "runs" / t.name)["env_steps_per_seed"] == t.episodes * 16
     assert sum("done" in line for line in lines) == 2
+
+
+def test_the_status_reads_what_is_done_beside_the_estimate(killed_and_rerun, tmp_path):
+    """Without training anything: a finished training's iterations, wall time and per-seed training S.R.
+    (the last 500 episodes of its own log), a missing one as new, the estimate's prediction beside them."""
+    out = tmp_path / "half"
+    shutil.copytree(killed_and_rerun[0] / "runs" / "first", out / "runs" / "first")
+    estimate = {"plan": "tiny", "trainings": [{"name": "second", "predicted_s": 12.5}], "predicted_s": 12.5}
+    (out / "estimate.json").write_text(json.dumps(estimate))
+    first, second = reproduce.plan_status(TINY_PLAN, out)
+    meta = checkpoint.read_metadata(out / "runs" / "first")
+    with np.load(out / "runs" / "first" / "episodes.npz") as log:
+        own = [100 * np.mean(log["success"][log["seed"] == s][-500:]) for s in FIRST.seeds]
+    assert first["status"] == "done" and first["iterations"] == first["budget_iterations"] == 4
+    assert first["wall_s"] == meta["total_wall_s"] and first["success_pct"] == [round(v, 1) for v in own]
+    assert second == {"name": "second", "command": SECOND.command("runs"), "status": "new",
+                      "iterations": 0, "budget_iterations": 24, "wall_s": None, "predicted_s": 12.5,
+                      "success_pct": []}  # fmt: skip
+    assert reproduce.status_line(second).startswith("second: new, 0/24 iterations, wall - (estimate 12 s)")

@@ -51,6 +51,8 @@ def _cmd_reproduce(args) -> int:
         raise ValueError("give --quick or --plan FILE, not both")
     if args.estimate and args.no_estimate:
         raise ValueError("give --estimate (only the estimate) or --no-estimate (train without it), not both")
+    if args.status and args.estimate:
+        raise ValueError("give --status (what is done) or --estimate (what is left will take), not both")
     out = writable_directory(args.out)  # before JAX loads: a bad path fails at once
     from mudpit.experiments import reproduce
 
@@ -63,6 +65,10 @@ def _cmd_reproduce(args) -> int:
     )
     if args.estimate:
         reproduce.estimate_plan(plan, out)
+        return 0
+    if args.status:
+        for row in reproduce.plan_status(plan, out):
+            print(reproduce.status_line(row))
         return 0
     reproduce.reproduce(
         plan,
@@ -127,6 +133,11 @@ def add_reproduce(sub) -> None:
     )
     reproduce.add_argument(
         "--no-estimate", action="store_true", help="start training without measuring the estimate first"
+    )
+    reproduce.add_argument(
+        "--status",
+        action="store_true",
+        help="only print each training's state, wall time against the estimate and training S.R., and stop",
     )
     ray_help = "each training as a Ray task: a local Ray, or the cluster at ADDRESS"
     reproduce.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help=ray_help)

@@ -3,9 +3,11 @@
 ``mudpit reproduce [--quick] --out DIR [--ray [ADDRESS]] [--estimate | --no-estimate]``
 
 * **The plan** is data (:class:`Plan`, one :class:`Training` per run): the four algorithms with seeds
-  0-4 and the four TAMPO ablations with seeds 0-2, all at the paper's 10,000-episode budget
-  (:func:`full_plan`), or the same eight trainings on a small budget (:func:`quick_plan`: 2 seeds per
-  algorithm, 1 per ablation, 300 episodes), which trains for real in minutes.
+  0-4, the four TAMPO ablations with seeds 0-2 and TAMPO's sensitivity runs with seeds 0-2
+  (:data:`SENSITIVITY`: alpha_0 and clip_eps either side of their defaults), all at the paper's
+  10,000-episode budget (:func:`full_plan`), or the eight trainings of the algorithms and ablations on a
+  small budget (:func:`quick_plan`: 2 seeds per algorithm, 1 per ablation, 300 episodes), which trains
+  for real in minutes.
 * **Layout.** ``DIR/runs/<name>/`` is exactly what ``mudpit train --algo A [--variant V] --seeds S
   --episodes E --out DIR/runs/<name>`` makes (:meth:`Training.command` prints it), so a user may run
   any single training by hand and reproduce takes it as done. ``DIR/plan.json`` records the plan and
@@ -23,8 +25,11 @@
 * **The estimate** (``--estimate``, and printed before training unless ``--no-estimate``): each
   training still to do is compiled and timed for two iterations and scaled to its remaining
   iterations (:func:`estimate_plan`); written to ``DIR/estimate.json``.
+* **The status** (``--status``, :func:`plan_status`): per training its state, iterations, wall time
+  over every sitting beside the estimate, and each seed's training S.R. over its last 500 episodes;
+  nothing is trained.
 
-The plan's cost (the quick one in minutes, the full one about 9.6 h on a 2-core CPU: run it
+The plan's cost (the quick one in minutes, the full one some 7-11 h on a 2-core CPU: run it
 resumably, in parts, or on a cluster with ``--ray``) is in docs/benchmarks.md.
 """
 
@@ -47,6 +52,11 @@ PLAN_FILE = "plan.json"
 PLAN_FORMAT = 1
 #: The paper's training budget per seed (Section 4.1: 10,000 episodes).
 PAPER_EPISODES = 10_000
+#: TAMPO's sensitivity runs (``--set KEY=VALUE``, 3 seeds each): the verdict rests on one setting of a
+#: temperature the paper tuned in another world, so its start alpha_0 (Table 5's 0.2 between them) and
+#: the trust region's clip_eps (our 0.2 between them) are trained either side; the defaults are the
+#: plan's own ``tampo`` run.
+SENSITIVITY = (("alpha_0", 0.05), ("alpha_0", 0.8), ("clip_eps", 0.1), ("clip_eps", 0.3))
 #: The quick plan's budget: 300 x T_max = 76,800 environment steps per seed, enough for the
 #: off-policy learners to pass their 5,000 random warm-up transitions and learn for ~70,000 more.
 QUICK_EPISODES = 300
@@ -88,15 +98,17 @@ class Training:
 
     @property
     def is_command_line(self) -> bool:
-        """True when ``mudpit train`` makes exactly this run (no test-only shrinking)."""
-        return not (self.scenario_ids or self.t_max or self.config or self.chunk_iterations)
+        """True when ``mudpit train`` makes exactly this run (its config overrides as ``--set``; no
+        test-only shrinking)."""
+        return not (self.scenario_ids or self.t_max or self.chunk_iterations)
 
     def command(self, runs_dir: Path) -> str:
         seeds = ",".join(map(str, self.seeds))
         variant = f" --variant {self.variant}" if self.variant != "full" else ""
         out = shlex.quote(str(Path(runs_dir) / self.name))
         budget = f"--seeds {seeds} --episodes {self.episodes}"
-        return f"mudpit train --algo {self.algo}{variant} {budget} --out {out}"
+        sets = "".join(f" --set {k}={v}" for k, v in self.config)
+        return f"mudpit train --algo {self.algo}{variant} {budget}{sets} --out {out}"
 
     def to_dict(self) -> dict:
         return {k: list(map(list, v)) if k == "config" else v for k, v in dataclasses.asdict(self).items()}
@@ -135,15 +147,22 @@ class Plan:
         return cls(str(data.get("name", "custom")), tuple(Training.from_dict(t) for t in data["trainings"]))
 
 
-def _plan(name: str, algo_seeds: tuple[int, ...], ablation_seeds: tuple[int, ...], episodes: int) -> Plan:
+def _plan(
+    name: str, algo_seeds: tuple[int, ...], ablation_seeds: tuple[int, ...], episodes: int, sensitivity=()
+) -> Plan:
     algorithms = [Training(a, a, "full", algo_seeds, episodes) for a in registry.PAPER_ALGORITHMS]
     ablations = [Training(f"tampo-{v}", "tampo", v, ablation_seeds, episodes) for v in registry.ablations()]
-    return Plan(name, tuple(algorithms + ablations))
+    probes = [
+        Training(f"tampo-{key}-{value:g}", "tampo", "full", ablation_seeds, episodes, config=((key, value),))
+        for key, value in sensitivity
+    ]
+    return Plan(name, tuple(algorithms + ablations + probes))
 
 
 def full_plan() -> Plan:
-    """Section 4: TAMPO, SAC, PPO, DDPG with 5 seeds and the four ablations with 3, at 10,000 episodes."""
-    return _plan("full", (0, 1, 2, 3, 4), (0, 1, 2), PAPER_EPISODES)
+    """Section 4: TAMPO, SAC, PPO, DDPG with 5 seeds, the four ablations with 3 and TAMPO's sensitivity
+    runs (:data:`SENSITIVITY`) with 3, at 10,000 episodes."""
+    return _plan("full", (0, 1, 2, 3, 4), (0, 1, 2), PAPER_EPISODES, SENSITIVITY)
 
 
 def quick_plan() -> Plan:
@@ -310,6 +329,60 @@ def _estimate_line(r: dict) -> str:
     return (
         f"{r['name']}: {r['remaining_iterations']:,} iterations of {r['seeds']} seed(s) at "
         f"{r['iteration_s']:.3f} s, compile {r['compile_s']:.0f} s: {_hours(r['predicted_s'])}"
+    )
+
+
+# ---- the status -------------------------------------------------------------------------------------------
+
+
+def plan_status(plan: Plan, out_dir, window: int = 500) -> list[dict]:
+    """Per training of ``plan`` under ``out_dir/runs``: its name and command, ``new``, ``unfinished`` or
+    ``done``, iterations done of its budget, wall time over every sitting, the estimate's prediction
+    (``out_dir/estimate.json``, when there is one) and each seed's training S.R. over its last
+    ``window`` episodes, in %. Reads checkpoints and logs only (a run of another training is refused
+    as :func:`training_status` refuses it); nothing is trained."""
+    from mudpit.experiments.training.progress import recent_means
+    from mudpit.experiments.training.train import load_log
+    from mudpit.experiments.training.train import plan as run_plan
+
+    out_dir = Path(out_dir)
+    predicted = {}
+    if (out_dir / "estimate.json").is_file():
+        try:
+            estimate = json.loads((out_dir / "estimate.json").read_text())
+            predicted = {r["name"]: r["predicted_s"] for r in estimate["trainings"] if r["predicted_s"]}
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ReproduceError(f"{out_dir / 'estimate.json'} is unreadable ({err}); delete it") from None
+    rows = []
+    for t in plan.trainings:
+        run_dir = out_dir / "runs" / t.name
+        state = training_status(t, run_dir)
+        algo, env_params = _algorithm_and_world(t)
+        budget = run_plan(algo, env_params, t.seeds, t.episodes, t.chunk_iterations, t.variant).iterations
+        row = {"name": t.name, "command": t.command(Path("runs")), "status": state, "iterations": 0,
+               "budget_iterations": budget, "wall_s": None, "predicted_s": predicted.get(t.name),
+               "success_pct": []}  # fmt: skip
+        if state != "new":
+            meta = checkpoint.read_metadata(run_dir)
+            cols = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
+            row |= {
+                "iterations": int(meta.get("iterations", 0)),
+                "wall_s": meta.get("total_wall_s"),
+                "episodes_per_seed": meta.get("episodes_per_seed"),
+                "env_steps_per_seed": meta.get("env_steps_per_seed"),
+                "success_pct": [round(100 * m, 1) for m in recent_means(cols, t.seeds, window, "success")],
+            }
+        rows.append(row)
+    return rows
+
+
+def status_line(row: dict) -> str:
+    wall = "-" if row["wall_s"] is None else f"{row['wall_s']:,.0f} s"
+    predicted = "-" if row["predicted_s"] is None else f"{row['predicted_s']:,.0f} s"
+    success = ", ".join(f"{v:.1f}" for v in row["success_pct"]) or "-"
+    return (
+        f"{row['name']}: {row['status']}, {row['iterations']}/{row['budget_iterations']} iterations, wall "
+        f"{wall} (estimate {predicted}), training S.R. per seed over the last 500 episodes {success} %"
     )
 
 

@@ -22,15 +22,17 @@ TENSORBOARD_EPISODE_TAGS = {
 }
 
 
+def recent_means(cols: dict, seeds, window: int, column: str) -> list[float]:
+    """Each seed's mean ``column`` over its last ``window`` episodes (seeds without episodes left out)."""
+    if not cols:
+        return []
+    mine = (cols[column][cols["seed"] == seed] for seed in seeds)
+    return [float(np.mean(m[-window:])) for m in mine if len(m)]
+
+
 def recent_mean(cols: dict, seeds, window: int, column: str) -> float:
     """The mean over seeds of each seed's mean ``column`` over its last ``window`` episodes."""
-    if not cols:
-        return float("nan")
-    means = []
-    for seed in seeds:
-        mine = cols[column][cols["seed"] == seed]
-        if len(mine):
-            means.append(float(np.mean(mine[-window:])))
+    means = recent_means(cols, seeds, window, column)
     return float(np.mean(means)) if means else float("nan")
 
 
