@@ -57,10 +57,10 @@ def test_bad_input_is_a_clear_error_not_a_traceback(tmp_path, capsys):
 
 
 def test_contradicting_reproduce_options_are_refused_before_any_work(tmp_path, capsys):
-    argv = ["reproduce", "--out", str(tmp_path / "full"), "--estimate", "--no-estimate"]
-    assert main(argv) == 2
-    assert "not both" in capsys.readouterr().err
-    assert not (tmp_path / "full").exists()
+    for flags in (["--estimate", "--no-estimate"], ["--status", "--estimate"]):
+        assert main(["reproduce", "--out", str(tmp_path / "full"), *flags]) == 2
+        assert "not both" in capsys.readouterr().err
+        assert not (tmp_path / "full").exists()
 
 
 def test_help_and_usage_errors_answer_without_loading_jax():
