@@ -5,7 +5,8 @@ Floors, lowest first; a package imports only from its own floor and those below 
 
 1. ``store``: file formats (atomic files, checkpoints, exports) and the world identity;
 2. ``evaluation``: rollouts, episode outcomes and the ceiling, trained-policy loading, evaluate, statistics;
-3. ``training``, ``calibration``, ``checks``: each reads ``store`` and ``evaluation``, none the others;
-4. ``report``, ``viewer``: read everything below;
+3. ``training``, ``calibration``, ``checks``, ``viewer``: each reads ``store`` and ``evaluation``, none
+   the others;
+4. ``report``: reads everything below (the training's ``--set`` overrides, the viewer's replay pages);
 5. ``reproduce``: trains the plan (``training``) and writes the report.
 """
