@@ -44,8 +44,8 @@ def named(name: str):
 
 @dataclasses.dataclass(frozen=True)
 class Run:
-    """One run of the report: a trained policy (a ``mudpit train`` directory or an export, a one-seed
-    run) under the name of its directory."""
+    """One run of the report: a trained policy (a ``mudpit train`` directory, or an export of some of
+    its seeds) under the name of its directory."""
 
     name: str
     trained: RunDirectory | Export
