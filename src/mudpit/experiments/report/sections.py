@@ -336,7 +336,7 @@ def paired_section(doc: Document, chosen, results, sets, reps):
     )
 
 
-# ---- 5. sensitivity --------------------------------------------------------------------------------------
+# ---- 4b. the sensitivity runs ---------------------------------------------------------------------------
 
 
 def sensitivity_rows(sensitive, chosen, results, set_name: str) -> list[tuple[str, object, int | None]]:
