@@ -41,15 +41,23 @@ def pi_text(ci) -> str:
     return interval_text(ci, spec=".2f") if ci else "-"
 
 
-def pairwise(results, chosen, a_key, b_key, set_name, reps, tier=None):
-    """(P(A > B) on success as [lo, point, hi] or None, the smaller seed count)."""
+def _pair(results, chosen, a_key, b_key, set_name, tier=None):
+    """The results of the representatives of A and B on a set (on one tier), None where either is
+    missing or the tier has no pits."""
     if a_key not in chosen or b_key not in chosen:
-        return None, 0
+        return None
     a, b = results[chosen[a_key].name, set_name], results[chosen[b_key].name, set_name]
     if tier is not None:
         a, b = restrict_to_tier(a, tier), restrict_to_tier(b, tier)
-        if not a["scenarios"]:
-            return None, 0
+    return (a, b) if a["scenarios"] else None
+
+
+def pairwise(results, chosen, a_key, b_key, set_name, reps, tier=None):
+    """(P(A > B) on success as [lo, point, hi] or None, the smaller seed count)."""
+    pair = _pair(results, chosen, a_key, b_key, set_name, tier)
+    if pair is None:
+        return None, 0
+    a, b = pair
     return compare(a, b, reps=reps)["success"], min(len(a["seeds"]), len(b["seeds"]))
 
 
@@ -60,13 +68,12 @@ def chain_verdict(verdicts: list[str]) -> str:
     return "not supported" if "not supported" in verdicts else next(v for v in verdicts if v != "supported")
 
 
-def sr_difference(results, chosen, a_key, b_key, set_name, reps, tier=None):
+def sr_difference(results, chosen, a_key, b_key, set_name, reps):
     """(A's S.R. minus B's in points as [lo, point, hi] or None, the smaller seed count)."""
-    if a_key not in chosen or b_key not in chosen:
+    pair = _pair(results, chosen, a_key, b_key, set_name)
+    if pair is None:
         return None, 0
-    a, b = results[chosen[a_key].name, set_name], results[chosen[b_key].name, set_name]
-    if tier is not None:
-        a, b = restrict_to_tier(a, tier), restrict_to_tier(b, tier)
+    a, b = pair
     ci = [None if v is None else 100.0 * v for v in mean_difference(a, b, "success", reps)]
     return ci, min(len(a["seeds"]), len(b["seeds"]))
 
