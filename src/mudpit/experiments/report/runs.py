@@ -128,15 +128,15 @@ def sensitivity_runs(runs: list[Run], chosen: dict[tuple[str, str], Run]) -> lis
     return [r for r in runs if r.overrides() != chosen[r.trained.algorithm, r.trained.variant].overrides()]
 
 
+_UNSET = object()
+
+
 def setting_of(run: Run, representative: Run) -> dict[str, object]:
     """The ``--set`` items in which ``run`` differs from its representative."""
-    base = representative.overrides()
-    return {k: v for k, v in run.overrides().items() if base.get(k, _UNSET) != v} | {
-        k: "default" for k in base if k not in run.overrides()
+    base, mine = representative.overrides(), run.overrides()
+    return {k: v for k, v in mine.items() if base.get(k, _UNSET) != v} | {
+        k: "default" for k in base if k not in mine
     }
-
-
-_UNSET = object()
 
 
 def row_order() -> list[tuple[str, str]]:
