@@ -90,7 +90,7 @@ def _cmd_export(args) -> int:
     out = export_policy(args.run, seeds, args.out, command=args.train_command, commit=args.commit)
     size = sum(f.stat().st_size for f in out.iterdir())
     shown = "every seed" if seeds is None else f"seed{'s' * (len(seeds) > 1)} {args.seeds}"
-    print(f"wrote {out} ({size / 1e6:.2f} MB): {shown} of {args.run}")
+    print(f"wrote {out} ({size / 1e6:.2f} MB): {shown} of {' + '.join(args.run)}")
     return 0
 
 
@@ -151,7 +151,12 @@ def add_export(sub) -> None:
     export = sub.add_parser(
         "export", help="seeds' inference parameters of a run, for evaluation and reports elsewhere"
     )
-    export.add_argument("--run", required=True, help="run directory of `mudpit train`")
+    export.add_argument(
+        "--run",
+        required=True,
+        action="append",
+        help="run directory of `mudpit train`; repeat it for one training split by seed over several runs",
+    )
     export.add_argument(
         "--seeds", "--seed", default="0", help="seeds to export, e.g. 0, 0-4, 0,3 or all (default 0)"
     )

@@ -17,7 +17,8 @@ from mudpit.experiments.evaluation import evaluate as evaluation
 from mudpit.experiments.evaluation.trained import Export, RunDirectory, evaluate_trained
 from mudpit.experiments.store import export as export_files
 from mudpit.experiments.training.export import export_policy
-from tests.experiments.tinyrun import PITS_CSV, RUN_T_MAX
+from mudpit.experiments.training.train import train
+from tests.experiments.tinyrun import PITS_CSV, RUN_CHUNK, RUN_EPISODES, RUN_T_MAX, tiny_algorithm
 
 COMMAND = "mudpit train --algo tampo --seeds 3,1 (tiny test config)"
 
@@ -76,6 +77,37 @@ def test_export_of_every_seed_acts_as_the_run(tiny_run_dir, pits, tmp_path):
     log, whole = exported.training_log(), trained.training_log()
     for column in export_files.LOG_COLUMNS:
         np.testing.assert_array_equal(log[column], whole[column])
+
+
+def _tiny_run_of(seeds, out, episodes=RUN_EPISODES):
+    algo, env_params = tiny_algorithm()
+    train(algo, env_params, seeds, episodes, out, RUN_CHUNK, show_progress=False, tensorboard=False)
+    return out
+
+
+def test_a_training_split_by_seed_exports_as_one(tiny_run_dir, pits, tmp_path):
+    """Seeds 3 and 1 trained in two processes are the run that trained them side by side: a seed's
+    training depends on its seed alone (equal up to float32 rounding, as XLA vectorises one seed and two
+    differently), and their export is one training's."""
+    parts = [_tiny_run_of((s,), tmp_path / f"seed-{s}") for s in (3, 1)]
+    out = export_policy(parts, None, tmp_path / "merged", command=COMMAND, commit="abc123")
+    merged, joint = Export.read(out), RunDirectory.read(tiny_run_dir)
+    assert merged.meta["seeds"] == [3, 1] and merged.meta["run"]["seeds"] == [3, 1]
+    assert merged.meta["trained"]["episodes"] == joint.meta["episodes_per_seed"]
+    env_params = evaluation.env_params_for(pits, merged.env_config())
+    ours, theirs = (t.load(env_params).params for t in (merged, joint))
+    for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(theirs), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+    log, whole = merged.training_log(), joint.training_log()
+    for seed in (3, 1):
+        np.testing.assert_array_equal(
+            log["env_steps"][log["seed"] == seed], whole["env_steps"][whole["seed"] == seed]
+        )
+    with pytest.raises(export_files.ExportError, match=r"trains seed\(s\) \[1\] again"):
+        export_policy([tiny_run_dir, parts[1]], None, tmp_path / "twice", command=COMMAND)
+    longer = _tiny_run_of((5,), tmp_path / "longer", episodes=2 * RUN_EPISODES)
+    with pytest.raises(export_files.ExportError, match=r"not one training split by seed.*episodes"):
+        export_policy([tiny_run_dir, longer], None, tmp_path / "other", command=COMMAND)
 
 
 def test_an_export_of_format_1_reads_as_its_one_seed(export, pits, tmp_path):

@@ -35,33 +35,51 @@ from mudpit.experiments.training.train import load_log, scenario_records
 from mudpit.terrain.scenarios import scenario_set
 
 
-def export_policy(run_dir, seeds, out, *, command: str | None = None, commit: str | None = None) -> Path:
+def export_policy(run_dirs, seeds, out, *, command: str | None = None, commit: str | None = None) -> Path:
     """Write the seeds ``seeds`` (a sequence, in the order given, or None for every seed of the run in
-    its own order) of the ``mudpit train`` run in ``run_dir`` as an export in ``out``.
+    its own order) of the ``mudpit train`` run in ``run_dirs`` as an export in ``out``.
 
-    ``command`` defaults to the ``mudpit train`` command that makes the run (its ``--set`` overrides
-    included), which exists only for a run on the training set in the default world (checked: otherwise
+    ``run_dirs`` is one run directory, or several that are one training split by seed: runs whose
+    descriptions agree in everything but their (disjoint) seeds, trained by one package version at the
+    same commit(s). A seed's training depends on its own seed alone (its key is ``PRNGKey(seed)``), so
+    seeds trained in two processes, as a sitting's time allows, are the seeds of one training; their
+    export lists the seeds in the order of ``run_dirs``, and the command is each part's, joined by
+    ``&&``.
+
+    ``command`` defaults to the ``mudpit train`` command(s) that make the run (its ``--set`` overrides
+    included), which exist only for a run on the training set in the default world (checked: otherwise
     pass it). ``commit`` defaults to the git commit(s) the run's checkpoint records it was trained at,
     else (a checkpoint that predates the record) that of the source tree this package runs from."""
-    run_dir = Path(run_dir)
-    if not checkpoint.exists(run_dir):
-        raise ExportError(f"{run_dir} holds no {checkpoint.METADATA}: not a `mudpit train` run directory")
-    meta = checkpoint.read_metadata(run_dir)
-    description = meta.get("run")
-    if description is None:
-        raise ExportError(f"{run_dir}: its checkpoint predates stored run descriptions; train it again")
-    seeds = list(description["seeds"]) if seeds is None else [int(s) for s in seeds]
-    missing = [s for s in seeds if s not in description["seeds"]]
+    dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
+    parts = [_read_part(d) for d in dirs]
+    meta, description = parts[0]
+    _check_one_training(dirs, parts)
+    trained_seeds = [s for _, d in parts for s in d["seeds"]]
+    seeds = trained_seeds if seeds is None else [int(s) for s in seeds]
+    missing = [s for s in seeds if s not in trained_seeds]
     if missing or not seeds or len(set(seeds)) != len(seeds):
         shown = ", ".join(map(str, missing)) if missing else f"{seeds} (distinct seeds, at least one)"
-        raise ExportError(f"{run_dir} has seeds {description['seeds']}, not {shown}")
-    trained = RunDirectory(run_dir, meta, str(run_dir))
+        where = dirs[0] if len(dirs) == 1 else " + ".join(map(str, dirs))
+        raise ExportError(f"{where} has seeds {trained_seeds}, not {shown}")
     scenario = scenario_set("train")[:1]  # the state's shapes need any bank
-    run = trained.load(env_params_for(scenario, trained.env_config()))
-    rows = np.array([run.seeds.index(s) for s in seeds])
-    actor = jax.tree.map(lambda x: np.asarray(x)[rows], run.params)
+    actors, order, episodes, logs, commands = [], [], {}, [], []
+    for run_dir, (part_meta, part) in zip(dirs, parts, strict=True):
+        mine = [s for s in seeds if s in part["seeds"]]
+        if not mine:
+            continue
+        trained = RunDirectory(run_dir, part_meta, str(run_dir))
+        run = trained.load(env_params_for(scenario, trained.env_config()))
+        rows = np.array([run.seeds.index(s) for s in mine])
+        actors.append(jax.tree.map(lambda x, rows=rows: np.asarray(x)[rows], run.params))
+        order += mine
+        episodes.update({s: part_meta["episodes_per_seed"][run.seeds.index(s)] for s in mine})
+        logs.append(_seeds_log(run_dir, part_meta, mine))
+        if command is None:
+            commands.append(_train_command(run_dir, part_meta))
+    in_order = np.array([order.index(s) for s in seeds])
+    actor = jax.tree.map(lambda *rows: np.concatenate(rows)[in_order], *actors)
     data = serialization.msgpack_serialize(serialization.to_state_dict(actor))
-    log = _seeds_log(run_dir, meta, seeds)
+    log = _npz_bytes({c: np.concatenate([part[c] for part in logs]) for c in LOG_COLUMNS})
     recorded = ", ".join(meta.get("source_commits", []))
     payload = {
         "format": EXPORT_FORMAT,
@@ -70,12 +88,12 @@ def export_policy(run_dir, seeds, out, *, command: str | None = None, commit: st
         "seeds": seeds,
         "package_version": meta["package_version"],
         "trained": {
-            "command": command or _train_command(run_dir, meta),
+            "command": command or " && ".join(commands),
             "commit": commit or recorded or checkpoint.source_commit(),
-            "episodes": [meta["episodes_per_seed"][run.seeds.index(s)] for s in seeds],
+            "episodes": [episodes[s] for s in seeds],
             "env_steps": meta["env_steps_per_seed"],
         },
-        "run": description,
+        "run": {**description, "seeds": trained_seeds},
         "actor_bytes": len(data),
         "actor_sha256": hashlib.sha256(data).hexdigest(),
         "log_bytes": len(log),
@@ -89,16 +107,52 @@ def export_policy(run_dir, seeds, out, *, command: str | None = None, commit: st
     return out
 
 
-def _seeds_log(run_dir: Path, meta: dict, seeds: list[int]) -> bytes:
-    """The :data:`LOG_COLUMNS` of the seeds' episodes in the run's log (the log's own row order), as
-    compressed NPZ bytes."""
+def _read_part(run_dir: Path) -> tuple[dict, dict]:
+    """The checkpoint metadata of the run in ``run_dir`` and its stored description."""
+    if not checkpoint.exists(run_dir):
+        raise ExportError(f"{run_dir} holds no {checkpoint.METADATA}: not a `mudpit train` run directory")
+    meta = checkpoint.read_metadata(run_dir)
+    if meta.get("run") is None:
+        raise ExportError(f"{run_dir}: its checkpoint predates stored run descriptions; train it again")
+    return meta, meta["run"]
+
+
+def _check_one_training(dirs: list[Path], parts: list[tuple[dict, dict]]) -> None:
+    """Refuse runs that are not one training split by seed, naming what differs."""
+    first_meta, first = parts[0]
+    seen = list(first["seeds"])
+    for run_dir, (meta, description) in zip(dirs[1:], parts[1:], strict=True):
+        ours, theirs = (checkpoint.flat_fields({**d, "seeds": None}) for d in (first, description))
+        fields = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+        fields += [
+            k
+            for k in ("algorithm", "variant", "package_version", "source_commits", "iterations")
+            if meta.get(k) != first_meta.get(k)
+        ]
+        if fields:
+            raise ExportError(
+                f"{run_dir} and {dirs[0]} are not one training split by seed: they differ in "
+                f"{', '.join(fields[:8])}{' ...' if len(fields) > 8 else ''}"
+            )
+        shared = sorted(set(seen) & set(description["seeds"]))
+        if shared:
+            raise ExportError(f"{run_dir} trains seed(s) {shared} again, which another part already holds")
+        seen += description["seeds"]
+
+
+def _seeds_log(run_dir: Path, meta: dict, seeds: list[int]) -> dict[str, np.ndarray]:
+    """The :data:`LOG_COLUMNS` of the seeds' episodes in the run's log (the log's own row order)."""
     columns = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
         raise ExportError(f"{run_dir}: its episode log lacks the column(s) {missing}; train it again")
     mine = np.isin(columns["seed"], seeds)
+    return {c: columns[c][mine] for c in LOG_COLUMNS}
+
+
+def _npz_bytes(columns: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{c: columns[c][mine] for c in LOG_COLUMNS})
+    np.savez_compressed(buf, **columns)
     return buf.getvalue()
 
 
