@@ -1,4 +1,5 @@
-"""Has a Gaussian actor collapsed onto a corner of the action box? (docs/results.md, "The TAMPO collapse")
+"""Has a Gaussian actor collapsed onto a corner of the action box? (docs/design.md, "The collapse of
+Eq. (42) as printed")
 
     python benchmarks/actor_saturation.py --run runs/tampo [--run runs/ppo ...]
     python benchmarks/actor_saturation.py --trace 120 [--seed 0] [key=value ...]
