@@ -155,7 +155,8 @@ def add_export(sub) -> None:
         "--run",
         required=True,
         action="append",
-        help="run directory of `mudpit train`; repeat it for one training split by seed over several runs",
+        help="run directory of `mudpit train`; repeat it for one training split by seed over several runs "
+        "(each a run directory or an export of one)",
     )
     export.add_argument(
         "--seeds", "--seed", default="0", help="seeds to export, e.g. 0, 0-4, 0,3 or all (default 0)"

@@ -88,7 +88,8 @@ def _tiny_run_of(seeds, out, episodes=RUN_EPISODES):
 def test_a_training_split_by_seed_exports_as_one(tiny_run_dir, pits, tmp_path):
     """Seeds 3 and 1 trained in two processes are the run that trained them side by side: a seed's
     training depends on its seed alone (equal up to float32 rounding, as XLA vectorises one seed and two
-    differently), and their export is one training's."""
+    differently), and their export is one training's, whether a part is merged from its run or from its
+    export."""
     parts = [_tiny_run_of((s,), tmp_path / f"seed-{s}") for s in (3, 1)]
     out = export_policy(parts, None, tmp_path / "merged", command=COMMAND, commit="abc123")
     merged, joint = Export.read(out), RunDirectory.read(tiny_run_dir)
@@ -103,7 +104,15 @@ def test_a_training_split_by_seed_exports_as_one(tiny_run_dir, pits, tmp_path):
         np.testing.assert_array_equal(
             log["env_steps"][log["seed"] == seed], whole["env_steps"][whole["seed"] == seed]
         )
-    with pytest.raises(export_files.ExportError, match=r"trains seed\(s\) \[1\] again"):
+    part = export_policy(parts[1], None, tmp_path / "seed-1-export", command=COMMAND)
+    from_export = export_policy(
+        [parts[0], part], None, tmp_path / "from-export", command=COMMAND, commit="abc123"
+    )
+    assert (from_export / export_files.ACTOR_FILE).read_bytes() == (
+        out / export_files.ACTOR_FILE
+    ).read_bytes()
+    assert (from_export / export_files.LOG_FILE).read_bytes() == (out / export_files.LOG_FILE).read_bytes()
+    with pytest.raises(export_files.ExportError, match=r"holds seed\(s\) \[1\] again"):
         export_policy([tiny_run_dir, parts[1]], None, tmp_path / "twice", command=COMMAND)
     longer = _tiny_run_of((5,), tmp_path / "longer", episodes=2 * RUN_EPISODES)
     with pytest.raises(export_files.ExportError, match=r"not one training split by seed.*episodes"):

@@ -5,6 +5,7 @@ The files and their checks are :mod:`mudpit.experiments.store.export`'s.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -16,7 +17,7 @@ import numpy as np
 from flax import serialization
 
 from mudpit.experiments.evaluation.evaluate import env_params_for
-from mudpit.experiments.evaluation.trained import RunDirectory
+from mudpit.experiments.evaluation.trained import Export, RunDirectory, read_trained
 from mudpit.experiments.store import checkpoint
 from mudpit.experiments.store.export import (
     ACTOR_FILE,
@@ -35,65 +36,55 @@ from mudpit.experiments.training.train import load_log, scenario_records
 from mudpit.terrain.scenarios import scenario_set
 
 
-def export_policy(run_dirs, seeds, out, *, command: str | None = None, commit: str | None = None) -> Path:
-    """Write the seeds ``seeds`` (a sequence, in the order given, or None for every seed of the run in
-    its own order) of the ``mudpit train`` run in ``run_dirs`` as an export in ``out``.
+def export_policy(parts, seeds, out, *, command: str | None = None, commit: str | None = None) -> Path:
+    """Write the seeds ``seeds`` (a sequence, in the order given, or None for every seed in the parts'
+    own order) of one training as an export in ``out``.
 
-    ``run_dirs`` is one run directory, or several that are one training split by seed: runs whose
-    descriptions agree in everything but their (disjoint) seeds, trained by one package version at the
-    same commit(s). A seed's training depends on its own seed alone (its key is ``PRNGKey(seed)``), so
-    seeds trained in two processes, as a sitting's time allows, are the seeds of one training; their
-    export lists the seeds in the order of ``run_dirs``, and the command is each part's, joined by
-    ``&&``.
+    ``parts`` is the ``mudpit train`` run directory, or several directories that are one training split
+    by seed: run directories, or exports of them (a part exported as it finished, so that it outlives
+    its checkpoint), whose run descriptions agree in everything but their (disjoint) seeds, trained by
+    one package version at the same commit(s). A seed's training depends on its own seed alone (its key
+    is ``PRNGKey(seed)``), so seeds trained in two processes, as a sitting's time allows, are the seeds
+    of one training; their export lists the seeds in the order of ``parts``, and the command is each
+    part's, joined by ``&&``.
 
     ``command`` defaults to the ``mudpit train`` command(s) that make the run (its ``--set`` overrides
     included), which exist only for a run on the training set in the default world (checked: otherwise
     pass it). ``commit`` defaults to the git commit(s) the run's checkpoint records it was trained at,
     else (a checkpoint that predates the record) that of the source tree this package runs from."""
-    dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
-    parts = [_read_part(d) for d in dirs]
-    meta, description = parts[0]
-    _check_one_training(dirs, parts)
-    trained_seeds = [s for _, d in parts for s in d["seeds"]]
-    seeds = trained_seeds if seeds is None else [int(s) for s in seeds]
-    missing = [s for s in seeds if s not in trained_seeds]
+    dirs = [Path(parts)] if isinstance(parts, str | Path) else [Path(d) for d in parts]
+    read = [_Part.read(d, given_command=command) for d in dirs]
+    _check_one_training(read)
+    held = [s for part in read for s in part.seeds]
+    seeds = held if seeds is None else [int(s) for s in seeds]
+    missing = [s for s in seeds if s not in held]
     if missing or not seeds or len(set(seeds)) != len(seeds):
         shown = ", ".join(map(str, missing)) if missing else f"{seeds} (distinct seeds, at least one)"
-        where = dirs[0] if len(dirs) == 1 else " + ".join(map(str, dirs))
-        raise ExportError(f"{where} has seeds {trained_seeds}, not {shown}")
-    scenario = scenario_set("train")[:1]  # the state's shapes need any bank
-    actors, order, episodes, logs, commands = [], [], {}, [], []
-    for run_dir, (part_meta, part) in zip(dirs, parts, strict=True):
-        mine = [s for s in seeds if s in part["seeds"]]
-        if not mine:
-            continue
-        trained = RunDirectory(run_dir, part_meta, str(run_dir))
-        run = trained.load(env_params_for(scenario, trained.env_config()))
-        rows = np.array([run.seeds.index(s) for s in mine])
-        actors.append(jax.tree.map(lambda x, rows=rows: np.asarray(x)[rows], run.params))
-        order += mine
-        episodes.update({s: part_meta["episodes_per_seed"][run.seeds.index(s)] for s in mine})
-        logs.append(_seeds_log(run_dir, part_meta, mine))
-        if command is None:
-            commands.append(_train_command(run_dir, part_meta))
-    in_order = np.array([order.index(s) for s in seeds])
-    actor = jax.tree.map(lambda *rows: np.concatenate(rows)[in_order], *actors)
+        where = " + ".join(map(str, dirs))
+        raise ExportError(f"{where} has seeds {held}, not {shown}")
+    used = [part for part in read if set(part.seeds) & set(seeds)]
+    order = [s for part in used for s in part.seeds if s in seeds]
+    rows = np.array([order.index(s) for s in seeds])
+    actor = jax.tree.map(
+        lambda *leaves: np.concatenate(leaves)[rows], *(part.actor_rows(seeds) for part in used)
+    )
     data = serialization.msgpack_serialize(serialization.to_state_dict(actor))
-    log = _npz_bytes({c: np.concatenate([part[c] for part in logs]) for c in LOG_COLUMNS})
-    recorded = ", ".join(meta.get("source_commits", []))
+    logs = [part.log_rows(seeds) for part in used]
+    log = _npz_bytes({c: np.concatenate([part_log[c] for part_log in logs]) for c in LOG_COLUMNS})
+    first = read[0]
     payload = {
         "format": EXPORT_FORMAT,
-        "algorithm": meta["algorithm"],
-        "variant": meta["variant"],
+        "algorithm": first.algorithm,
+        "variant": first.variant,
         "seeds": seeds,
-        "package_version": meta["package_version"],
+        "package_version": first.package_version,
         "trained": {
-            "command": command or " && ".join(commands),
-            "commit": commit or recorded or checkpoint.source_commit(),
-            "episodes": [episodes[s] for s in seeds],
-            "env_steps": meta["env_steps_per_seed"],
+            "command": command or " && ".join(part.command for part in used),
+            "commit": commit or first.commit,
+            "episodes": [next(p.episodes[s] for p in used if s in p.episodes) for s in seeds],
+            "env_steps": first.env_steps,
         },
-        "run": {**description, "seeds": trained_seeds},
+        "run": {**first.description, "seeds": held},
         "actor_bytes": len(data),
         "actor_sha256": hashlib.sha256(data).hexdigest(),
         "log_bytes": len(log),
@@ -107,47 +98,111 @@ def export_policy(run_dirs, seeds, out, *, command: str | None = None, commit: s
     return out
 
 
-def _read_part(run_dir: Path) -> tuple[dict, dict]:
-    """The checkpoint metadata of the run in ``run_dir`` and its stored description."""
-    if not checkpoint.exists(run_dir):
-        raise ExportError(f"{run_dir} holds no {checkpoint.METADATA}: not a `mudpit train` run directory")
-    meta = checkpoint.read_metadata(run_dir)
-    if meta.get("run") is None:
-        raise ExportError(f"{run_dir}: its checkpoint predates stored run descriptions; train it again")
-    return meta, meta["run"]
+@dataclasses.dataclass(frozen=True)
+class _Part:
+    """One part of a training: a run directory or an export, the seeds it holds and what it says of
+    them."""
+
+    path: Path
+    trained: RunDirectory | Export
+    seeds: list[int]
+    description: dict  # the run's
+    episodes: dict[int, int]  # per seed
+    command: str
+    commit: str
+    env_steps: int  # per seed, the budget
+    iterations: int | None  # done, for a run directory (an export does not record it)
+
+    @classmethod
+    def read(cls, path: Path, given_command: str | None) -> _Part:
+        trained = read_trained(path)
+        if trained is None:
+            raise ExportError(
+                f"{path} holds neither a {checkpoint.METADATA} nor an export's {DESCRIPTION_FILE}: not a "
+                "`mudpit train` run directory or a `mudpit export`"
+            )
+        meta = trained.meta
+        if meta.get("run") is None:
+            raise ExportError(f"{path}: its checkpoint predates stored run descriptions; train it again")
+        if isinstance(trained, Export):
+            done = meta["trained"]
+            seeds, counts, iterations = list(meta["seeds"]), done["episodes"], None
+            command, commit, env_steps = done["command"], done["commit"], done["env_steps"]
+        else:
+            seeds, counts, iterations = (
+                list(meta["run"]["seeds"]),
+                meta["episodes_per_seed"],
+                meta["iterations"],
+            )
+            command = given_command or _train_command(path, meta)
+            commit = ", ".join(meta.get("source_commits", [])) or checkpoint.source_commit()
+            env_steps = meta["env_steps_per_seed"]
+        return cls(
+            path,
+            trained,
+            seeds,
+            meta["run"],
+            dict(zip(seeds, counts, strict=True)),
+            command,
+            commit,
+            env_steps,
+            iterations,
+        )
+
+    algorithm = property(lambda self: self.trained.meta["algorithm"])
+    variant = property(lambda self: self.trained.meta["variant"])
+    package_version = property(lambda self: self.trained.meta["package_version"])
+
+    def actor_rows(self, seeds) -> object:
+        """The actor's params of this part's seeds among ``seeds``, in its own order (leading axis)."""
+        scenario = scenario_set("train")[:1]  # the state's shapes need any bank
+        run = self.trained.load(env_params_for(scenario, self.trained.env_config()))
+        rows = np.array([run.seeds.index(s) for s in self.seeds if s in seeds])
+        return jax.tree.map(lambda x: np.asarray(x)[rows], run.params)
+
+    def log_rows(self, seeds) -> dict[str, np.ndarray]:
+        """The :data:`LOG_COLUMNS` of this part's seeds among ``seeds`` (the log's own row order)."""
+        if isinstance(self.trained, Export):
+            columns = self.trained.training_log()
+            if columns is None:
+                raise ExportError(f"{self.path} was exported without its training log; export it again")
+        else:
+            columns = _run_log(self.path, self.trained.meta)
+        mine = np.isin(columns["seed"], [s for s in self.seeds if s in seeds])
+        return {c: columns[c][mine] for c in LOG_COLUMNS}
 
 
-def _check_one_training(dirs: list[Path], parts: list[tuple[dict, dict]]) -> None:
-    """Refuse runs that are not one training split by seed, naming what differs."""
-    first_meta, first = parts[0]
-    seen = list(first["seeds"])
-    for run_dir, (meta, description) in zip(dirs[1:], parts[1:], strict=True):
-        ours, theirs = (checkpoint.flat_fields({**d, "seeds": None}) for d in (first, description))
+def _check_one_training(parts: list[_Part]) -> None:
+    """Refuse parts that are not one training split by seed, naming what differs."""
+    first, seen = parts[0], list(parts[0].seeds)
+    for part in parts[1:]:
+        ours, theirs = (checkpoint.flat_fields({**p.description, "seeds": None}) for p in (first, part))
         fields = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
         fields += [
             k
-            for k in ("algorithm", "variant", "package_version", "source_commits", "iterations")
-            if meta.get(k) != first_meta.get(k)
+            for k in ("algorithm", "variant", "package_version", "commit", "env_steps")
+            if getattr(part, k) != getattr(first, k)
         ]
+        if None not in (part.iterations, first.iterations) and part.iterations != first.iterations:
+            fields.append("iterations done")
         if fields:
             raise ExportError(
-                f"{run_dir} and {dirs[0]} are not one training split by seed: they differ in "
+                f"{part.path} and {first.path} are not one training split by seed: they differ in "
                 f"{', '.join(fields[:8])}{' ...' if len(fields) > 8 else ''}"
             )
-        shared = sorted(set(seen) & set(description["seeds"]))
+        shared = sorted(set(seen) & set(part.seeds))
         if shared:
-            raise ExportError(f"{run_dir} trains seed(s) {shared} again, which another part already holds")
-        seen += description["seeds"]
+            raise ExportError(f"{part.path} holds seed(s) {shared} again, which another part already holds")
+        seen += part.seeds
 
 
-def _seeds_log(run_dir: Path, meta: dict, seeds: list[int]) -> dict[str, np.ndarray]:
-    """The :data:`LOG_COLUMNS` of the seeds' episodes in the run's log (the log's own row order)."""
+def _run_log(run_dir: Path, meta: dict) -> dict[str, np.ndarray]:
+    """The run's per-episode log, every column."""
     columns = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
         raise ExportError(f"{run_dir}: its episode log lacks the column(s) {missing}; train it again")
-    mine = np.isin(columns["seed"], seeds)
-    return {c: columns[c][mine] for c in LOG_COLUMNS}
+    return columns
 
 
 def _npz_bytes(columns: dict[str, np.ndarray]) -> bytes:
