@@ -70,6 +70,7 @@ def export_policy(parts, seeds, out, *, command: str | None = None, commit: str 
     )
     data = serialization.msgpack_serialize(serialization.to_state_dict(actor))
     logs = [part.log_rows(seeds) for part in used]
+    episodes = {s: n for part in used for s, n in part.episodes.items()}
     log = _npz_bytes({c: np.concatenate([part_log[c] for part_log in logs]) for c in LOG_COLUMNS})
     first = read[0]
     payload = {
@@ -81,7 +82,7 @@ def export_policy(parts, seeds, out, *, command: str | None = None, commit: str 
         "trained": {
             "command": command or " && ".join(part.command for part in used),
             "commit": commit or first.commit,
-            "episodes": [next(p.episodes[s] for p in used if s in p.episodes) for s in seeds],
+            "episodes": [episodes[s] for s in seeds],
             "env_steps": first.env_steps,
         },
         "run": {**first.description, "seeds": held},
