@@ -177,22 +177,26 @@ def test_verdict_rule():
     assert verdicts.chain_verdict(["supported", "inconclusive (1 seed)"]) == "inconclusive (1 seed)"
 
 
+def _success_result(success) -> dict:
+    """A result of (seeds, pits) successes on pits p0, p1, ... of depth 1 m."""
+    success = np.asarray(success, bool)
+    ids = [f"p{j}" for j in range(success.shape[1])]
+    episodes = [
+        {"seed": i, "scenario": sid, "success": bool(success[i, j]), "peak_climb_m": 0.0, "return": 0.0}
+        for i in range(success.shape[0])
+        for j, sid in enumerate(ids)
+    ]
+    return {
+        "seeds": list(range(success.shape[0])),
+        "scenarios": [{"id": i, "depth": 1.0} for i in ids],
+        "episodes": episodes,
+    }
+
+
 def test_sr_gap_is_the_difference_of_success_rates():
     from mudpit.experiments.evaluation.statistics import mean_difference
 
-    def result(success):  # (seeds, pits) successes on pits of depth 1 m
-        ids = [f"p{j}" for j in range(success.shape[1])]
-        episodes = [
-            {"seed": i, "scenario": sid, "success": bool(success[i, j]), "peak_climb_m": 0.0, "return": 0.0}
-            for i in range(success.shape[0])
-            for j, sid in enumerate(ids)
-        ]
-        return {
-            "seeds": list(range(success.shape[0])),
-            "scenarios": [{"id": i, "depth": 1.0} for i in ids],
-            "episodes": episodes,
-        }
-
+    result = _success_result
     rng = np.random.default_rng(0)
     a, b = rng.random((3, 8)) < 0.8, rng.random((3, 8)) < 0.3
     lo, gap, hi = mean_difference(result(a), result(b), "success", reps=REPS)
@@ -390,3 +394,25 @@ def test_tampo_rank_counts_the_baselines_that_beat_it_and_a_changed_rank_is_repo
     same = [Named("same", overrides={"alpha_0": 0.8})]
     (claim,) = sections.rank_claims(same, chosen, results | {("same", "interp"): _result(52.0)}, ("interp",))
     assert claim[2] == "holds"
+
+
+def test_beyond_the_straight_climb_splits_the_pits_by_what_the_straight_climb_escapes(tmp_path):
+    """A policy that escapes only the straight climb's pits reads 0 % beyond them; one seed's escape of
+    another pit counts once, at its share of the seeds."""
+    straight = _success_result([[1, 1, 0, 0]])
+    tampo = _success_result([[1, 0, 0, 0], [1, 1, 0, 0]])  # drives straight, no better
+    ddpg = _success_result([[1, 1, 1, 0], [1, 1, 0, 0]])  # seed 0 escapes p2 as well
+    results = {("straight", "interp"): straight, ("tampo", "interp"): tampo, ("ddpg", "interp"): ddpg,
+               ("heuristic", "interp"): _success_result([[1, 1, 1, 1]])}  # fmt: skip
+    chosen = {k: type("Run", (), {"name": k[0]})() for k in [("tampo", "full"), ("ddpg", "full")]}
+    doc = document.Document(tmp_path)
+    sections.beyond_straight_section(doc, chosen, results, ("interp",), ("heuristic", "straight"), REPS)
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in doc.markdown().splitlines()]
+    rows = {c[0]: c[2:] for c in cells if len(c) == 6 and c[1] == "interp"}
+    assert rows["TAMPO"] == ["2", "75.0", "0.0 [0.0, 0.0]", "0 of 2"]
+    assert rows["DDPG"][:2] == ["2", "100.0"] and rows["DDPG"][3] == "1 of 2"
+    assert rows["DDPG"][2].startswith("25.0 [")
+    assert rows["heuristic"] == ["1", "100.0", "100.0 (no CI, one seed)", "2 of 2"]
+    doc = document.Document(tmp_path)
+    sections.beyond_straight_section(doc, chosen, results, ("interp",), ("heuristic",), REPS)
+    assert doc.markdown() == document.Document(tmp_path).markdown()  # no straight climb, no section

@@ -22,8 +22,8 @@ oscillations of :data:`~mudpit.experiments.report.runs.OPEN_LOOP`), and writes
 The sections follow the paper's Section 4: Table 6, training curves (Fig. 14), S.R. and A.E.T. per set
 (Figs. 15-16), S.R. per difficulty tercile (Fig. 17), the ablations (Figs. 18-20), the typical pits
 (Figs. 21-32), the performance maps and climb heights of the extrapolation set (Figs. 33-38, Tables 7-8)
-and a verdict on each of the paper's claims, with the paired statistics and the sensitivity runs
-before the typical pits.
+and a verdict on each of the paper's claims, with the paired statistics, each policy's S.R. beyond the
+straight climb's pits and the sensitivity runs before the typical pits.
 
 Decisions the paper leaves open:
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from mudpit.agents import registry
 from mudpit.experiments.evaluation.statistics import (
+    intervals,
     mean_std,
     paired_interval,
     probability_of_improvement,
@@ -28,6 +29,7 @@ from mudpit.experiments.report.verdicts import (
     gap_verdict,
     pairwise,
     pi_text,
+    restrict_to_pits,
     sr_difference,
     tampo_rank,
     verdict_of,
@@ -334,6 +336,44 @@ def paired_section(doc: Document, chosen, results, sets, reps):
         ["X", "set", "P(TAMPO > X) on success [95 % CI]", "S.R. TAMPO - X, points [95 % CI]", "TAMPO better"],
         rows,
     )
+
+
+def beyond_straight_section(doc: Document, chosen, results, sets, references, reps):
+    """Each policy's S.R. on the pits the full-throttle straight climb escapes and on the others.
+
+    The straight climb is the world's floor for learning: a policy that escapes only its pits has
+    learned to drive straight, whatever its S.R.; the others are where steering, reversing and throttle
+    control pay. Left out where the references are (``--no-ceiling``)."""
+    if "straight" not in references:
+        return
+    doc.heading("Beyond the straight climb")
+    doc.text(
+        "Each policy's S.R. on the pits of the set that the full-throttle straight climb escapes, and on "
+        "the others, with its 95 % stratified-bootstrap CI over the seeds; the last column counts the "
+        "others that at least one seed escapes. A learned policy that escapes nothing beyond the "
+        "straight climb's pits has learned to drive straight."
+    )
+    rows = []
+    for s in sets:
+        straight = results["straight", s]
+        escaped = {e["scenario"] for e in straight["episodes"] if e["success"]}
+        others = {x["id"] for x in straight["scenarios"]} - escaped
+        entries = [(label_of(k), chosen[k].name) for k in row_order() if k in chosen]
+        entries += [(name, name) for name in references if name != "straight"]
+        for label, name in entries:
+            on, off = restrict_to_pits(results[name, s], escaped), restrict_to_pits(results[name, s], others)
+            reached = {e["scenario"] for e in off["episodes"] if e["success"]}
+            rows.append(
+                [label, s, str(len(results[name, s]["seeds"])),
+                 f"{100.0 * intervals(on, reps)['success']['mean'][1]:.1f}" if escaped else "-",
+                 ci_pct(intervals(off, reps)["success"]["mean"]) if others else "-",
+                 f"{len(reached)} of {len(others)}"]
+            )  # fmt: skip
+    doc.table(
+        ["policy", "set", "seeds", "S.R. on the straight climb's pits %",
+         "S.R. on the other pits % [95 % CI]", "other pits escaped by a seed"],
+        rows,
+    )  # fmt: skip
 
 
 # ---- 4b. the sensitivity runs ---------------------------------------------------------------------------

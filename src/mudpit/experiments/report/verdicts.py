@@ -8,7 +8,11 @@ from mudpit.experiments.report.document import interval_text
 
 def restrict_to_tier(res: dict, tier: str) -> dict:
     """The result on the scenarios of one difficulty tier only."""
-    ids = {s["id"] for s in res["scenarios"] if s["tier"] == tier}
+    return restrict_to_pits(res, {s["id"] for s in res["scenarios"] if s["tier"] == tier})
+
+
+def restrict_to_pits(res: dict, ids: set[str]) -> dict:
+    """The result on the scenarios whose ids are in ``ids`` only."""
     return {
         **res,
         "scenarios": [s for s in res["scenarios"] if s["id"] in ids],

@@ -14,6 +14,7 @@ from mudpit.experiments.report.runs import REFERENCES, find_runs, representative
 from mudpit.experiments.report.sections import (
     LATE_PHASE_FRACTION,
     ablation_section,
+    beyond_straight_section,
     paired_section,
     performance_section,
     runs_table,
@@ -121,6 +122,7 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
     with say.step("ablations (Figs. 18-20)"):
         ablation_section(doc, chosen, results, sets, reps)
     paired_section(doc, chosen, results, sets, reps)
+    beyond_straight_section(doc, chosen, results, sets, references, reps)
     sensitivity_section(doc, sensitive, chosen, results, sets)
     with say.step("typical pits (Figs. 21-32)"):
         typical_section(doc, chosen, config, say)
