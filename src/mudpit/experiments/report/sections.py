@@ -365,7 +365,7 @@ def beyond_straight_section(doc: Document, chosen, results, sets, references, re
             reached = {e["scenario"] for e in off["episodes"] if e["success"]}
             rows.append(
                 [label, s, str(len(results[name, s]["seeds"])),
-                 f"{100.0 * intervals(on, reps)['success']['mean'][1]:.1f}" if escaped else "-",
+                 f"{100.0 * np.mean([e['success'] for e in on['episodes']]):.1f}" if escaped else "-",
                  ci_pct(intervals(off, reps)["success"]["mean"]) if others else "-",
                  f"{len(reached)} of {len(others)}"]
             )  # fmt: skip
