@@ -373,15 +373,18 @@ def _result(sr_pct: float) -> dict:
     return {"aggregate": {"sr_pct": {"mean": sr_pct}}}
 
 
+class Named:
+    """The little of a report Run that the sections read: its name, what it trained and its overrides."""
+
+    def __init__(self, name, algorithm="tampo", variant="full", overrides=None):
+        self.name, self._overrides = name, overrides or {}
+        self.trained = type("T", (), {"algorithm": algorithm, "variant": variant})()
+
+    def overrides(self):
+        return self._overrides
+
+
 def test_tampo_rank_counts_the_baselines_that_beat_it_and_a_changed_rank_is_reported():
-    class Named:
-        def __init__(self, name, algorithm="tampo", variant="full", overrides=None):
-            self.name, self._overrides = name, overrides or {}
-            self.trained = type("T", (), {"algorithm": algorithm, "variant": variant})()
-
-        def overrides(self):
-            return self._overrides
-
     chosen = {("tampo", "full"): Named("tampo")} | {(a, "full"): Named(a, a) for a in ("sac", "ppo", "ddpg")}
     results = {(n, "interp"): _result(v) for n, v in {"tampo": 50.0, "sac": 60.0, "ppo": 40.0, "ddpg": 55.0,
                                                        "low": 30.0, "high": 70.0}.items()}  # fmt: skip
@@ -404,15 +407,20 @@ def test_beyond_the_straight_climb_splits_the_pits_by_what_the_straight_climb_es
     ddpg = _success_result([[1, 1, 1, 0], [1, 1, 0, 0]])  # seed 0 escapes p2 as well
     results = {("straight", "interp"): straight, ("tampo", "interp"): tampo, ("ddpg", "interp"): ddpg,
                ("heuristic", "interp"): _success_result([[1, 1, 1, 1]])}  # fmt: skip
-    chosen = {k: type("Run", (), {"name": k[0]})() for k in [("tampo", "full"), ("ddpg", "full")]}
+    results["tampo-alpha", "interp"] = ddpg  # a sensitivity run is a row, labelled by its overrides
+    chosen = {("tampo", "full"): Named("tampo"), ("ddpg", "full"): Named("ddpg", "ddpg")}
+    sensitive = [Named("tampo-alpha", overrides={"alpha_0": 0.8})]
     doc = document.Document(tmp_path)
-    sections.beyond_straight_section(doc, chosen, results, ("interp",), ("heuristic", "straight"), REPS)
+    sections.beyond_straight_section(
+        doc, chosen, sensitive, results, ("interp",), ("heuristic", "straight"), REPS
+    )
     cells = [[c.strip() for c in line.strip("|").split("|")] for line in doc.markdown().splitlines()]
     rows = {c[0]: c[2:] for c in cells if len(c) == 6 and c[1] == "interp"}
     assert rows["TAMPO"] == ["2", "75.0", "0.0 [0.0, 0.0]", "0 of 2"]
+    assert rows["TAMPO --set alpha_0=0.8"] == rows["DDPG"]
     assert rows["DDPG"][:2] == ["2", "100.0"] and rows["DDPG"][3] == "1 of 2"
     assert rows["DDPG"][2].startswith("25.0 [")
     assert rows["heuristic"] == ["1", "100.0", "100.0 (no CI, one seed)", "2 of 2"]
     doc = document.Document(tmp_path)
-    sections.beyond_straight_section(doc, chosen, results, ("interp",), ("heuristic",), REPS)
+    sections.beyond_straight_section(doc, chosen, sensitive, results, ("interp",), ("heuristic",), REPS)
     assert doc.markdown() == document.Document(tmp_path).markdown()  # no straight climb, no section

@@ -338,12 +338,13 @@ def paired_section(doc: Document, chosen, results, sets, reps):
     )
 
 
-def beyond_straight_section(doc: Document, chosen, results, sets, references, reps):
+def beyond_straight_section(doc: Document, chosen, sensitive, results, sets, references, reps):
     """Each policy's S.R. on the pits the full-throttle straight climb escapes and on the others.
 
     The straight climb is the world's floor for learning: a policy that escapes only its pits has
     learned to drive straight, whatever its S.R.; the others are where steering, reversing and throttle
-    control pay. Left out where the references are (``--no-ceiling``)."""
+    control pay. The sensitivity runs are rows too, labelled by their overrides, so that a setting that
+    moves a policy off the straight climb shows. Left out where the references are (``--no-ceiling``)."""
     if "straight" not in references:
         return
     doc.heading("Beyond the straight climb")
@@ -359,6 +360,9 @@ def beyond_straight_section(doc: Document, chosen, results, sets, references, re
         escaped = {e["scenario"] for e in straight["episodes"] if e["success"]}
         others = {x["id"] for x in straight["scenarios"]} - escaped
         entries = [(label_of(k), chosen[k].name) for k in row_order() if k in chosen]
+        for run in sensitive:
+            key = run.trained.algorithm, run.trained.variant
+            entries.append((f"{label_of(key)} {overrides_text(setting_of(run, chosen[key]))}", run.name))
         entries += [(name, name) for name in references if name != "straight"]
         for label, name in entries:
             on, off = restrict_to_pits(results[name, s], escaped), restrict_to_pits(results[name, s], others)

@@ -122,7 +122,7 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
     with say.step("ablations (Figs. 18-20)"):
         ablation_section(doc, chosen, results, sets, reps)
     paired_section(doc, chosen, results, sets, reps)
-    beyond_straight_section(doc, chosen, results, sets, references, reps)
+    beyond_straight_section(doc, chosen, sensitive, results, sets, references, reps)
     sensitivity_section(doc, sensitive, chosen, results, sets)
     with say.step("typical pits (Figs. 21-32)"):
         typical_section(doc, chosen, config, say)
