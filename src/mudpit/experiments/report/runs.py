@@ -118,17 +118,22 @@ def representatives(runs: list[Run]) -> dict[tuple[str, str], Run]:
     best: dict[tuple[str, str], Run] = {}
     order = lambda r: (len(r.overrides()), -r.trained.n_seeds, -r.trained.env_steps, r.name)  # noqa: E731
     for run in sorted(runs, key=order):
-        best.setdefault((run.trained.algorithm, run.trained.variant), run)
+        best.setdefault(trained_key(run), run)
     return best
 
 
 def sensitivity_runs(runs: list[Run], chosen: dict[tuple[str, str], Run]) -> list[Run]:
     """The runs trained with other ``--set`` overrides than their (algorithm, variant)'s representative
     (another alpha_0, say), by name: they probe a setting, and have their own section."""
-    return [r for r in runs if r.overrides() != chosen[r.trained.algorithm, r.trained.variant].overrides()]
+    return [r for r in runs if r.overrides() != chosen[trained_key(r)].overrides()]
 
 
 _UNSET = object()
+
+
+def trained_key(run: Run) -> tuple[str, str]:
+    """(algorithm, variant): what a run trained, the key of the report's rows."""
+    return run.trained.algorithm, run.trained.variant
 
 
 def setting_of(run: Run, representative: Run) -> dict[str, object]:

@@ -23,7 +23,7 @@ from mudpit.experiments.report.document import (
     new_figure,
     pm,
 )
-from mudpit.experiments.report.runs import REFERENCES, label_of, row_order, setting_of
+from mudpit.experiments.report.runs import REFERENCES, label_of, row_order, setting_of, trained_key
 from mudpit.experiments.report.verdicts import (
     chain_verdict,
     gap_verdict,
@@ -78,7 +78,7 @@ def table6(doc: Document, runs, results, sets, references=REFERENCES):
     )
     by_key: dict = {}
     for run in runs:
-        by_key.setdefault((run.trained.algorithm, run.trained.variant), []).append(run)
+        by_key.setdefault(trained_key(run), []).append(run)
     keys = row_order() + [k for k in by_key if k not in row_order()]
     header = ["algorithm", "run", "seeds", "S.R. %", "paper S.R. %", "A.E.T. s", "paper A.E.T. s", "A.C.R.",
               "paper A.C.R."]  # fmt: skip
@@ -360,9 +360,7 @@ def beyond_straight_section(doc: Document, chosen, sensitive, results, sets, ref
         escaped = {e["scenario"] for e in straight["episodes"] if e["success"]}
         others = {x["id"] for x in straight["scenarios"]} - escaped
         entries = [(label_of(k), chosen[k].name) for k in row_order() if k in chosen]
-        for run in sensitive:
-            key = run.trained.algorithm, run.trained.variant
-            entries.append((f"{label_of(key)} {overrides_text(setting_of(run, chosen[key]))}", run.name))
+        entries += [(f"{label_of(trained_key(r))} {setting_text(r, chosen)}", r.name) for r in sensitive]
         entries += [(name, name) for name in references if name != "straight"]
         for label, name in entries:
             on, off = restrict_to_pits(results[name, s], escaped), restrict_to_pits(results[name, s], others)
@@ -387,19 +385,22 @@ def sensitivity_rows(sensitive, chosen, results, set_name: str) -> list[tuple[st
     """(setting, run, TAMPO's rank were the run TAMPO) for the representative TAMPO run and every
     sensitivity run of full TAMPO on a set; the rank is None where a run is of another algorithm."""
     rows = [("the report's run", chosen[TAMPO])] if TAMPO in chosen else []
-    rows += [
-        (overrides_text(setting_of(r, chosen[r.trained.algorithm, r.trained.variant])), r) for r in sensitive
-    ]
+    rows += [(setting_text(r, chosen), r) for r in sensitive]
     out = []
     for setting, run in rows:
         mean = results[run.name, set_name]["aggregate"]["sr_pct"]["mean"]
-        is_tampo = (run.trained.algorithm, run.trained.variant) == TAMPO
+        is_tampo = trained_key(run) == TAMPO
         out.append((setting, run, tampo_rank(mean, results, chosen, set_name) if is_tampo else None))
     return out
 
 
 def overrides_text(overrides: dict) -> str:
     return " ".join(f"--set {k}={v}" for k, v in overrides.items())
+
+
+def setting_text(run, chosen) -> str:
+    """A sensitivity run's overrides against the representative run of what it trained."""
+    return overrides_text(setting_of(run, chosen[trained_key(run)]))
 
 
 def sensitivity_section(doc: Document, sensitive, chosen, results, sets):
