@@ -12,8 +12,10 @@ An on-policy actor-critic read top to bottom in one file, PureJaxRL style:
    training episode (the number of episodes finished so far): with beta_H = 1e-4 a per-step t would
    collapse alpha to alpha_min within the first episodes, an episode index decays it by e^-1 over the
    paper's 10,000-episode budget.
-3. **Critic.** TD errors against the Polyak target critic (Eq. 36), GAE over them (Eq. 40); every
-   gradient step is followed by the Polyak update tau = 0.005 (Eq. 39).
+3. **Critic.** TD errors against the Polyak target critic (Eq. 36) for the critic's loss (Eqs. 37-38);
+   every gradient step is followed by the Polyak update tau = 0.005 (Eq. 39). The advantages are GAE
+   (Eq. 40) over TD errors whose ``gae_next_value`` is the target's (Eq. 36, the default) or the online
+   critic's (Eq. 30); see "Which delta Eq. (40) sums" below.
 4. **Actor.** The entropy-regularised policy gradient, Eqs. (42)-(43): maximise
    E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))], alpha_t per sample, with its policy term held inside
    a trust region by default (below).
@@ -34,6 +36,15 @@ the same targets and agree; on states rarely visited they keep their different i
 spread shrinks with data as epistemic uncertainty does, while irreducible return noise moves every
 head's mean alike. Heads on a shared trunk cost almost nothing beside K separate critics. The value
 used for TD errors and GAE is the ensemble mean.
+
+**Which delta Eq. (40) sums.** Eq. (30) defines GAE's TD error with V^pi at both ends; Eq. (36)
+defines the critic's TD error with the Polyak target V_tgt(s'); Eq. (40) reuses "delta" without saying
+which. ``gae_next_value = "target"`` sums Eq. (36)'s: every advantage then carries the target's lag
+gamma (V_tgt(s') - V(s')), summed over sum_k (gamma lambda)^k (about 12-16 steps), which at tau = 0.005
+is a bias of the size of the signal. ``"online"`` sums Eq. (30)'s, and the target enters the critic's
+loss alone (Eqs. 36-39, tau as printed). Both keep every printed value; docs/design.md §5 measures them.
+The iteration logs what tells them apart: ``target_gap`` (the mean of V_tgt(s') - V(s') over the
+rollout), ``advantage_lag`` (the mean of A_target - A_online) and the advantages' mean and std.
 
 **Choices where the paper is silent** (all in :class:`TAMPOConfig`, measured in the README's Training
 section):
@@ -91,6 +102,9 @@ from mudpit.agents.training import (
 from mudpit.env.functional import EnvParams, MudPitEnv
 from mudpit.options import TAMPO_VARIANTS
 
+#: Which critic gives V(s') in the TD errors that GAE sums (module docstring, "Which delta Eq. (40) sums").
+GAE_NEXT_VALUES = ("target", "online")
+
 
 @dataclass(frozen=True)
 class TAMPOConfig:
@@ -124,6 +138,8 @@ class TAMPOConfig:
     minibatches: int = 8
     max_grad_norm: float = 0.5
     normalize_advantages: bool = False
+    # V(s') in the TD errors GAE sums (Eq. 40): "target" Eq. (36)'s V_tgt, "online" Eq. (30)'s V^pi
+    gae_next_value: str = "target"
 
     def __post_init__(self):
         check_config_ranges(
@@ -139,6 +155,11 @@ class TAMPOConfig:
             raise ValueError(f"TAMPOConfig.fixed_alpha must be > 0 or None, got {self.fixed_alpha!r}")
         if not 0.0 < self.bootstrap_p <= 1.0:
             raise ValueError(f"TAMPOConfig.bootstrap_p must be in (0, 1], got {self.bootstrap_p!r}")
+        if self.gae_next_value not in GAE_NEXT_VALUES:
+            raise ValueError(
+                f"TAMPOConfig.gae_next_value must be one of {', '.join(GAE_NEXT_VALUES)}, "
+                f"got {self.gae_next_value!r}"
+            )
         if self.num_value_heads < 2 and self.lambda_v > 0.0:
             raise ValueError("sigma_V needs an ensemble: num_value_heads >= 2 when lambda_v > 0")
         if (self.num_envs * self.rollout_steps) % self.minibatches:
@@ -197,6 +218,24 @@ def actor_objective(log_prob, advantage, entropy, alpha, old_log_prob=None, clip
     if clip_eps is None:
         return jnp.mean(log_prob * advantage + alpha * entropy)
     return clipped_surrogate(log_prob, old_log_prob, advantage, clip_eps) + jnp.mean(alpha * entropy)
+
+
+def drive_straight_diagnostics(alpha, steer_mean, advantage, target_gap, advantage_lag) -> dict:
+    """What a rollout says about why a policy settles on the straight climb (docs/design.md §5): alpha's
+    spread over samples (Eq. 35 per sample), the spread of the mean steering command across the visited
+    states (0 for a policy that steers the same everywhere), the advantages' mean and std, the mean
+    lag of the Polyak target behind the online critic at s' and the mean advantage bias it makes."""
+    return {
+        "alpha_std": alpha.std(),
+        "alpha_p10": jnp.percentile(alpha, 10.0),
+        "alpha_p90": jnp.percentile(alpha, 90.0),
+        "steer_mean_abs": jnp.abs(steer_mean).mean(),
+        "steer_mean_std": steer_mean.std(),
+        "advantage_mean": advantage.mean(),
+        "advantage_std": advantage.std(),
+        "target_gap": target_gap.mean(),
+        "advantage_lag": advantage_lag.mean(),
+    }
 
 
 # ---- state ----------------------------------------------------------------------------------------------
@@ -278,6 +317,7 @@ class TAMPO(ActorCriticShell):
                 "d_star": loop.env_state.reward.d_star,  # D*_t of the state the action is taken in
                 "eta": eta,
                 "episode_index": jnp.broadcast_to(loop.episodes, eta.shape),
+                "steer_mean": mean[..., 0],  # the actor's mean steering (action axis 0, Eq. 10)
             }
             loop, transition, record = env_loop_step(self.env, loop, action, k_env, env_params)
             eta_next = progress_indicator(eta, transition.info["r_progress"], c.rho_eta)
@@ -295,8 +335,12 @@ class TAMPO(ActorCriticShell):
         heads = self.critic.apply(ts.critic_params, traj.obs)  # (T, N, K)
         value = heads.mean(-1)
         next_target = self.critic.apply(ts.target_critic_params, traj.next_obs).mean(-1)
-        deltas = td_errors(traj.reward, traj.discount, value, next_target, c.gamma)
-        advantage = gae(deltas, traj.done, c.gamma, c.gae_lambda)
+        next_online = self.critic.apply(ts.critic_params, traj.next_obs).mean(-1)
+        deltas = td_errors(traj.reward, traj.discount, value, next_target, c.gamma)  # Eq. (36)
+        online_deltas = td_errors(traj.reward, traj.discount, value, next_online, c.gamma)  # Eq. (30)
+        target_advantage = gae(deltas, traj.done, c.gamma, c.gae_lambda)
+        online_advantage = gae(online_deltas, traj.done, c.gamma, c.gae_lambda)
+        advantage = target_advantage if c.gae_next_value == "target" else online_advantage
         value_target = value + gae(deltas, traj.done, c.gamma, c.critic_lambda)
         sigma_v = heads.std(-1, ddof=1) if c.num_value_heads > 1 else jnp.zeros_like(value)
         sigma_nor, sigma_v_max = normalized_value_uncertainty(sigma_v, ts.sigma_v_max)
@@ -317,6 +361,13 @@ class TAMPO(ActorCriticShell):
             "sigma_v_nor": sigma_nor.mean(),
             "eta": context["eta"].mean(),
             "d_star": context["d_star"].mean(),
+            **drive_straight_diagnostics(
+                alpha,
+                context["steer_mean"],
+                advantage,
+                next_target - next_online,
+                target_advantage - online_advantage,
+            ),
         }
         return batch, sigma_v_max, diagnostics
 
