@@ -12,6 +12,7 @@ from mudpit.cli.evaluation import add_evaluate, add_report, add_rollout, add_run
 from mudpit.cli.scenarios import add_scenarios
 from mudpit.cli.simulator import add_bench, add_validate
 from mudpit.cli.training import add_export, add_reproduce, add_train
+from mudpit.cli.tuning import add_tune
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_report(sub)
     add_reproduce(sub)
     add_export(sub)
+    add_tune(sub)
     return parser
 
 
@@ -81,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     keep_compiled_programs()
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(
+        sys.argv[1:] if argv is None else argv
+    )  # `mudpit tune --jobs` starts its workers with it
     try:
         return args.func(args)
     except (ValueError, OSError, ImportError, zipfile.BadZipFile, KeyboardInterrupt) as err:

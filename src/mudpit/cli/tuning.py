@@ -1,0 +1,93 @@
+"""Tuning: ``mudpit tune`` (mudpit.experiments.tuning.study)."""
+
+from __future__ import annotations
+
+import os
+
+from mudpit.options import ALGORITHMS, TAMPO_VARIANTS
+
+#: The reproduction's seeds (``mudpit reproduce``): a study never tunes on them.
+REPRODUCTION_SEEDS = frozenset(range(5))
+
+
+def _cmd_tune(args) -> int:
+    from mudpit.experiments.store.files import writable_directory
+
+    out = writable_directory(args.out, "study directory (--out)")  # before JAX loads
+    from mudpit.experiments.training.overrides import parse_overrides
+    from mudpit.experiments.training.train import check_episodes, parse_seeds
+    from mudpit.experiments.tuning import spaces, study
+
+    seeds = parse_seeds(args.seeds)
+    if REPRODUCTION_SEEDS & set(seeds):
+        raise ValueError(
+            f"--seeds {args.seeds}: seeds 0-4 are the reproduction's; tune on others (default 100,101)"
+        )
+    if args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    check_episodes(args.episodes)
+    algo_fixed, env_fixed = parse_overrides(args.overrides, args.algo, args.variant)
+    fixed = {"algo": algo_fixed, "env": env_fixed}
+    if args.space:
+        space = spaces.read_space(args.space, args.algo, args.variant, algo_fixed)
+    else:
+        space = spaces.space_of(args.algo)
+        clash = sorted({p.name for p in space} & set(algo_fixed))
+        if clash:
+            raise ValueError(
+                f"--set {', '.join(clash)}: searched by the study's space; fix them with --space FILE"
+            )
+        spaces.as_printed_params(args.algo, args.variant, space, algo_fixed)
+    spec = study.StudySpec(args.algo, args.variant, args.episodes, seeds, fixed, space, not args.no_prune)
+    storage = args.storage or study.default_storage(out)
+    if args.summary:
+        from mudpit.experiments.tuning.summary import write_summary
+
+        written = write_summary(spec, storage, out)
+        print(f"wrote {', '.join(str(p) for p in written)}")
+        return 0
+    study.open_study(spec, storage)  # created, or checked to be this one, before any worker starts
+    if args.jobs > 1:
+        return study.run_workers(args.argv, args.jobs)
+    worker = study.Worker(spec, out, storage, args.trials)
+    ran = worker.run()
+    print(f"{spec.name}: this worker ran {ran} trials; the study is in {storage}")
+    return 0
+
+
+def add_tune(sub) -> None:
+    tune = sub.add_parser(
+        "tune", help="an Optuna study of an algorithm's unprinted choices on the validation pits (resumable)"
+    )
+    tune.add_argument("--algo", required=True, choices=list(ALGORITHMS))
+    tune.add_argument("--variant", default="full", choices=list(TAMPO_VARIANTS), help="TAMPO ablation")
+    tune.add_argument("--trials", type=int, default=20, help="trials the study ends with (default 20)")
+    tune.add_argument(
+        "--episodes", type=int, default=1000, help="each trial's budget per seed (default 1000)"
+    )
+    tune.add_argument("--seeds", default="100,101", help="each trial's seeds, never 0-4 (default 100,101)")
+    tune.add_argument("--out", required=True, help="study directory: study.db, trials/NNNN/, summary")
+    tune.add_argument("--storage", help="an Optuna RDB URL to share among workers (default sqlite in --out)")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    tune.add_argument(
+        "--jobs",
+        type=int,
+        default=cores,
+        help=f"worker processes, one core each (default {cores}, the cores)",
+    )
+    tune.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix a config field for every trial, as mudpit train --set (repeatable)",
+    )
+    tune.add_argument("--space", help="a search space JSON file in place of the algorithm's own")
+    tune.add_argument("--no-prune", action="store_true", help="train every trial to its whole budget")
+    tune.add_argument(
+        "--summary", action="store_true", help="only write the study's table, importances and plot, and stop"
+    )
+    tune.set_defaults(func=_cmd_tune)

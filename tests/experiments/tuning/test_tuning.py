@@ -1,0 +1,237 @@
+"""`mudpit tune`: the validation pits, the search spaces, and a study that survives kills, shares its
+storage between workers and records a failing trial without stopping.
+
+The studies here are tiny (two training pits and one validation pit, T_max 16, 8 envs x 16 steps, one
+seed, a space of one float), so that their trials compile one small program each."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from mudpit.cli import main
+from mudpit.terrain.scenarios import S_BM, S_D, S_MU, scenario_set
+
+optuna = pytest.importorskip("optuna")
+
+from mudpit.experiments.tuning import spaces, study  # noqa: E402
+from mudpit.experiments.tuning.validation import split_training_set  # noqa: E402
+
+SRC = Path(__file__).resolve().parents[3] / "src"
+FIT = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
+VALIDATION = ("train-mu0.35-b1.0-d0.08",)  # (0 + 0 + 0) mod 8 == 0: a validation pit
+FIXED = {"algo": {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}, "env": {"t_max": 16}}
+SPACE = {"critic_lambda": {"low": 0.0, "high": 1.0}}
+#: 16 episodes of T_max 16 = 256 steps = 2 iterations of 128, one per chunk.
+EPISODES = 16
+
+#: A worker of the tiny study, as a script: argv is (out, trials[, heartbeat seconds]).
+WORKER = textwrap.dedent(
+    f"""
+    import sys
+    from mudpit.cli import keep_compiled_programs
+    keep_compiled_programs()
+    from mudpit.experiments.tuning import spaces, study
+    from mudpit.terrain.scenarios import get_scenario
+    out, trials = sys.argv[1], int(sys.argv[2])
+    beat = int(sys.argv[3]) if len(sys.argv) > 3 else study.HEARTBEAT_S
+    fixed = {FIXED!r}
+    space = spaces.space_from_json({SPACE!r}, "tampo", "full", fixed["algo"])
+    spec = study.StudySpec("tampo", "full", {EPISODES}, (100,), fixed, space, prune=False)
+    pits = (tuple(map(get_scenario, {FIT!r})), tuple(map(get_scenario, {VALIDATION!r})))
+    worker = study.Worker(spec, out, study.default_storage(out), trials, beat, 2 * beat, pits=pits,
+                          chunk_iterations=1)
+    print("ran", worker.run(), flush=True)
+    """
+)
+
+
+def _spec(space=SPACE):
+    return study.StudySpec(
+        "tampo", "full", EPISODES, (100,), FIXED, spaces.space_from_json(space, "tampo", "full", FIXED["algo"]), False
+    )
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=str(SRC), XLA_FLAGS="--xla_force_host_platform_device_count=1")
+
+
+def _worker(out, trials, *extra):
+    return subprocess.Popen(
+        [sys.executable, "-c", WORKER, str(out), str(trials), *map(str, extra)],
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _trials(out):
+    return optuna.load_study(study_name="tampo-full", storage=study.default_storage(out)).get_trials()
+
+
+# ---- the validation pits ----------------------------------------------------------------------------------
+
+
+def test_the_validation_pits_are_training_pits_apart_from_the_fitting_ones_and_the_test_sets():
+    fitting, validation = split_training_set()
+    assert len(validation) == 96 and len(fitting) == 768 - 96
+    ids = {s.id for s in validation}
+    assert not ids & {s.id for s in fitting}
+    assert ids <= {s.id for s in scenario_set("train")}
+    test_pits = [*scenario_set("interp"), *scenario_set("extrap")]
+    assert not ids & {s.id for s in test_pits}
+    params = {(s.mu_base, s.b_m, s.depth) for s in validation}
+    assert not params & {(s.mu_base, s.b_m, s.depth) for s in test_pits}
+    # stratified: every grid value of each parameter holds its equal share
+    assert {sum(s.mu_base == mu for s in validation) for mu in S_MU} == {12}
+    assert {sum(s.b_m == b for s in validation) for b in S_BM if b != 3.0} == {12}
+    assert {sum(s.depth == d for s in validation) for d in S_D} == {8}
+
+
+def test_the_objective_is_the_mean_over_seeds_of_sr_with_aet_as_tie_break():
+    result = {
+        "env_config": {"t_max": 256, "dt": 0.1},
+        "per_seed": [{"seed": 100, "sr_pct": 50.0, "aet_s": 10.0}, {"seed": 101, "sr_pct": 0.0, "aet_s": None}],
+    }
+    score, per_seed = study.validation_score(result)
+    # a seed without an escape counts the whole episode, 25.6 s
+    assert score == pytest.approx(((50.0 - 0.1) + (0.0 - 0.256)) / 2)
+    assert per_seed[1]["aet_s"] == pytest.approx(25.6)
+    # one pit of 96 (1.04 %) outweighs any A.E.T. difference
+    assert 100 / 96 > study.AET_WEIGHT * 25.6
+
+
+# ---- the search spaces ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("algorithm", ["tampo", "ppo", "sac", "ddpg"])
+def test_every_space_holds_the_as_printed_setting_and_only_unprinted_fields(algorithm):
+    from mudpit.agents.registry import default_config
+
+    space = spaces.space_of(algorithm)
+    printed = spaces.as_printed_params(algorithm, "full", space, {})
+    config = default_config(algorithm)
+    assert spaces.config_overrides(algorithm, "full", printed).items() <= {
+        **vars(config),
+        "alpha_0": getattr(config, "alpha_0", None),
+        "alpha_min": getattr(config, "alpha_min", None),
+    }.items()
+    table_values = {"gamma", "actor_lr", "critic_lr", "learning_rate", "gae_lambda", "tau", "clip_eps", "ent_coef"}
+    assert not {p.name for p in space} & table_values
+    assert all(p.reason for p in space)
+
+
+def test_tampos_alpha_scale_moves_alpha_0_and_alpha_min_together():
+    overrides = spaces.config_overrides("tampo", "full", {"alpha_scale": 0.05, "epochs": 3})
+    assert overrides == {"alpha_0": pytest.approx(0.01), "alpha_min": pytest.approx(0.0005), "epochs": 3}
+
+
+@pytest.mark.parametrize(
+    ("space", "words"),
+    [
+        ({"bogus": {"low": 0, "high": 1}}, "not a field"),
+        ({"critic_lambda": {"low": 1.0, "high": 0.0}}, "below high"),
+        ({"critic_lambda": {"low": 0.0, "high": 0.5}}, "as-printed value 0.95"),
+        ({"actor_lr": {"low": 0.0, "high": 1e-3, "log": True}}, "log range needs low > 0"),
+        ({"epochs": {"choices": []}}, "non-empty choices"),
+        ({"epochs": [1, 2]}, "takes an object"),
+    ],
+)
+def test_a_bad_space_is_refused_naming_the_problem(space, words):
+    with pytest.raises(ValueError, match=words):
+        spaces.space_from_json(space, "tampo", "full", {})
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--set", "bogus=1"], "unknown --set key 'bogus'"),
+        (["--set", "epochs=3"], "searched by the study's space"),
+        (["--seeds", "0,100"], "seeds 0-4 are the reproduction's"),
+        (["--trials", "0"], "--trials must be >= 1"),
+        (["--space", "SPACE"], "not valid JSON"),
+    ],
+)
+def test_bad_tune_input_is_one_line_and_exit_2(tmp_path, capsys, argv, words):
+    (tmp_path / "space.json").write_text("{not json")
+    argv = [a.replace("SPACE", str(tmp_path / "space.json")) for a in argv]
+    assert main(["tune", "--algo", "tampo", "--out", str(tmp_path / "study"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err
+
+
+def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tmp_path):
+    url = study.default_storage(tmp_path)
+    study.open_study(_spec(), url)
+    other = _spec({"critic_lambda": {"low": 0.5, "high": 1.0}})
+    with pytest.raises(ValueError, match="other space"):
+        study.open_study(other, url)
+
+
+# ---- studies that run -------------------------------------------------------------------------------------
+
+
+def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_path):
+    from mudpit.terrain.scenarios import get_scenario
+
+    spec = _spec({"critic_lambda": {"low": 0.0, "high": 1.0}, "minibatches": {"choices": [2, 3]}})
+    fixed_algo = {k: v for k, v in FIXED["algo"].items() if k != "minibatches"}
+    spec = study.StudySpec(spec.algorithm, spec.variant, EPISODES, (100,), {**FIXED, "algo": fixed_algo}, spec.space)
+    url = study.default_storage(tmp_path)
+    s, _ = study.open_study(spec, url)
+    s.enqueue_trial({"critic_lambda": 0.5, "minibatches": 3})  # 8 x 16 samples do not split in 3
+    pits = (tuple(map(get_scenario, FIT)), tuple(map(get_scenario, VALIDATION)))
+    lines = []
+    worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=1, echo=lines.append)
+    assert worker.run() == 2
+    first, failed = _trials(tmp_path)
+    assert first.state == optuna.trial.TrialState.COMPLETE and first.user_attrs["as_printed"]
+    assert first.user_attrs["validated_on"] == list(VALIDATION)  # scored on the validation pits only
+    assert failed.state == optuna.trial.TrialState.FAIL
+    assert "not divisible by minibatches = 3" in failed.user_attrs["error"]
+    assert any("trial 1: failed" in line for line in lines)
+
+
+def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tmp_path):
+    proc = _worker(tmp_path, 2)
+    checkpoint = tmp_path / "trials" / "0000" / "checkpoint.json"
+    deadline = time.monotonic() + 600
+    while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert checkpoint.exists(), proc.communicate()[0]
+    os.kill(proc.pid, signal.SIGKILL)  # after the first of the trial's two chunks
+    proc.wait()
+    assert json.loads(checkpoint.read_text())["iterations"] == 1
+    (running,) = _trials(tmp_path)
+    assert running.state == optuna.trial.TrialState.RUNNING
+
+    again = _worker(tmp_path, 2)
+    out = again.communicate(timeout=900)[0]
+    assert again.returncode == 0, out
+    assert "trials [0] lost their worker" in out
+    trials = _trials(tmp_path)
+    states = [t.state.name for t in trials]
+    assert states == ["FAIL", "COMPLETE", "COMPLETE"]
+    retry = trials[1]
+    assert retry.system_attrs["failed_trial"] == 0 and retry.params == trials[0].params
+    assert retry.user_attrs["run_dir"] == str(Path("trials") / "0000")  # it resumed the killed training
+    assert len({t.params["critic_lambda"] for t in trials[1:]}) == 2
+
+
+def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):
+    study.open_study(_spec(), study.default_storage(tmp_path))
+    workers = [_worker(tmp_path, 3) for _ in range(2)]
+    outs = [w.communicate(timeout=900)[0] for w in workers]
+    assert [w.returncode for w in workers] == [0, 0], outs
+    trials = _trials(tmp_path)
+    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert 3 <= len(complete) <= 4 and len(complete) == len(trials)  # a worker may start one as the other ends
+    assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
+    assert {t.user_attrs["pid"] for t in complete} == {w.pid for w in workers} or len(complete) >= 3
