@@ -158,6 +158,10 @@ def test_bad_inputs_are_refused(env):
     for bad in ("a-b", "3,3", ""):
         with pytest.raises(ValueError, match="--seeds"):
             parse_seeds(bad)
+    assert parse_seeds("2147483647") == (2**31 - 1,)  # the largest seed every store holds
+    for wide in ("2147483648", "0-99999999999", "1,4294967296"):  # refused before a range is built
+        with pytest.raises(ValueError, match=r"--seeds must lie in \[0, 2\^31 - 1"):
+            parse_seeds(wide)
 
 
 def test_a_world_description_that_predates_a_knob_counts_it_at_its_neutral_value():
@@ -260,6 +264,8 @@ with run_directory_lock(sys.argv[1]):
         (["--out", "{file}"], "is an existing file, not a directory"),
         (["--out", "{dir}", "--episodes", "0"], "--episodes must be >= 1"),
         (["--out", "{dir}", "--set", "learning_rate=1e-4"], "unknown --set key 'learning_rate'"),
+        # the episode log's int32 seed column would wrap it (issue 36, 1)
+        (["--out", "{dir}", "--seeds", "99999999999"], "--seeds must lie in [0, 2^31 - 1"),
     ],
 )
 def test_train_refuses_bad_input_before_building_the_scenario_bank(tmp_path, capsys, argv, message):

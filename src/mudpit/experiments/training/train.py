@@ -76,23 +76,37 @@ EPISODE_COLUMNS = ("episode_return", "length", "success", "escape_time_s", "r_ta
 LOCK_FILE = ".lock"
 
 
+#: Seeds are refused from here up: the episode log stores them as int32 (``EpisodeLog``), and
+#: ``jax.random.PRNGKey`` takes a uint32, so every store holds [0, 2^31) exactly. Refused, not stored
+#: wide: a wider log column would change the format of every run's log for seeds nobody needs.
+SEED_END = 2**31
+
+
 def parse_seeds(text: str) -> tuple[int, ...]:
     """'0-4' -> (0, 1, 2, 3, 4); '0,3,7' -> (0, 3, 7); '2' -> (2,)."""
-    seeds: list[int] = []
+    bounds: list[tuple[int, int]] = []
     try:
         for part in text.split(","):
             lo, _, hi = part.strip().partition("-")
-            seeds.extend(range(int(lo), int(hi) + 1) if hi else [int(lo)])
+            bounds.append((int(lo), int(hi) if hi else int(lo)))
     except ValueError:
         raise ValueError(f"--seeds must look like 0-4 or 0,3,7, got {text!r}") from None
-    return check_seeds(tuple(seeds), shown=text)
+    if max(hi for _, hi in bounds) >= SEED_END:  # before range(): 0-99999999999 would fill the memory
+        check_seeds((SEED_END,), shown=text)
+    return check_seeds(tuple(s for lo, hi in bounds for s in range(lo, hi + 1)), shown=text)
 
 
 def check_seeds(seeds: tuple[int, ...], shown=None) -> tuple[int, ...]:
-    """``seeds``, refused unless they are distinct and non-negative (``shown``: as the user wrote them)."""
+    """``seeds``, refused unless they are distinct and in [0, :data:`SEED_END`) (``shown``: as the user
+    wrote them)."""
+    shown = seeds if shown is None else shown
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        shown = seeds if shown is None else shown
         raise ValueError(f"--seeds must name distinct non-negative seeds, got {shown!r}")
+    if max(seeds) >= SEED_END:
+        raise ValueError(
+            f"--seeds must lie in [0, 2^31 - 1 = {SEED_END - 1}] (the episode log stores int32), "
+            f"got {shown!r}"
+        )
     return seeds
 
 
