@@ -54,6 +54,8 @@ def test_config_refuses_impossible_values():
         DDPGConfig(ou_theta=0.0)
     with pytest.raises(ValueError, match="whole number"):
         DDPGConfig(update_to_data=1 / 1000)
+    with pytest.raises(ValueError, match="DDPGConfig needs batch_size <= buffer_size"):
+        DDPGConfig(num_envs=4, rollout_steps=8, buffer_size=64, batch_size=128, update_to_data=1 / 8)
 
 
 # ---- on a one-scenario bank ------------------------------------------------------------------------------

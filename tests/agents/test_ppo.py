@@ -32,6 +32,8 @@ def test_bad_config_is_refused():
         PPOConfig(num_envs=3, rollout_steps=5, minibatch_size=64)
     with pytest.raises(ValueError, match="clip_eps"):
         PPOConfig(clip_eps=1.5)
+    with pytest.raises(ValueError, match="PPOConfig needs sigma_min < sigma_init < sigma_max"):
+        PPOConfig(sigma_min=1.5)  # issue 36, 4: refused by the config, not when the actor is built
 
 
 def test_one_iteration_updates_params_and_counts_steps():

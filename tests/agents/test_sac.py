@@ -10,7 +10,7 @@ import numpy as np
 import optax
 import pytest
 
-from mudpit.agents.networks import squashed_gaussian_sample
+from mudpit.agents.networks import QCritic, SquashedGaussianActor, squashed_gaussian_sample
 from mudpit.agents.replay import replay_add, replay_init
 from mudpit.agents.sac import (
     SAC,
@@ -87,6 +87,12 @@ def test_config_refuses_impossible_values():
         SACConfig(num_envs=3, rollout_steps=5, update_to_data=1 / 64)
     with pytest.raises(ValueError, match="buffer_size"):
         SACConfig(buffer_size=100)
+    with pytest.raises(ValueError, match="SACConfig needs batch_size <= buffer_size"):
+        SACConfig(num_envs=4, rollout_steps=8, buffer_size=64, batch_size=256, update_to_data=1 / 8)
+    with pytest.raises(ValueError, match="SquashedGaussianActor needs log_std_min < log_std_max"):
+        SquashedGaussianActor(log_std_min=2.0, log_std_max=-5.0)
+    with pytest.raises(ValueError, match="QCritic needs num_critics >= 1"):
+        QCritic(num_critics=0)
 
 
 # ---- on a one-scenario bank ------------------------------------------------------------------------------

@@ -97,6 +97,21 @@ def test_unknown_variant_and_bad_config_are_refused():
         TAMPOConfig(num_envs=3, rollout_steps=3, minibatches=2)
 
 
+def test_fields_that_bound_each_other_are_checked_with_the_config():
+    """Issue 36, 4: alpha_min above alpha_0 trained; sigma_min above sigma_max passed the config and was
+    refused only when the actor was built."""
+    assert TAMPOConfig(alpha_min=0.2, alpha_0=0.2).alpha_min == 0.2  # a constant alpha is fine
+    with pytest.raises(ValueError, match=r"TAMPOConfig needs alpha_min <= alpha_0, got alpha_min = 0.5"):
+        TAMPOConfig(alpha_min=0.5)
+    for bad in ({"sigma_min": 2.0}, {"sigma_init": 1.0}, {"sigma_init": 0.01}, {"sigma_max": 0.3}):
+        with pytest.raises(ValueError, match="TAMPOConfig needs sigma_min < sigma_init < sigma_max"):
+            TAMPOConfig(**bad)
+    with pytest.raises(ValueError, match="GaussianActor needs 0 < sigma_min < sigma_init < sigma_max"):
+        GaussianActor(sigma_min=0.5, sigma_max=0.4, sigma_init=0.45)  # on construction, not on init
+    with pytest.raises(ValueError, match="ValueCritic needs num_heads >= 1"):
+        ValueCritic(num_heads=0)
+
+
 def test_eq42_objective_hand_values_and_its_trust_region():
     log_prob = jnp.log(jnp.array([1.5, 0.5]))  # ratios 1.5 and 0.5 against old log-probs 0
     old = jnp.zeros(2)

@@ -54,6 +54,7 @@ from mudpit.agents.shells import OffPolicyConfig, ReplayShell, dummy_transition
 from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
+    check_config_order,
     check_config_ranges,
     env_loop_step,
     off_policy_updates_per_iteration,
@@ -90,6 +91,8 @@ class DDPGConfig(OffPolicyConfig):
             counts=("buffer_size", "batch_size", "num_envs", "rollout_steps"),
             nonnegative_counts=("learning_starts",),
         )
+        # a batch larger than the buffer would repeat transitions in every batch, however long it trains
+        check_config_order(self, "batch_size", "buffer_size")
         off_policy_updates_per_iteration(self)
 
 

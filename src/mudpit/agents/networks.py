@@ -63,13 +63,17 @@ class GaussianActor(nn.Module):
     sigma_init: float = 0.5
     hidden_sizes: Sequence[int] = HIDDEN_SIZES
 
-    @nn.compact
-    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def __post_init__(self):
+        # checked when the module is built, not when it first runs (inside a jitted init)
         if not 0.0 < self.sigma_min < self.sigma_init < self.sigma_max:
             raise ValueError(
                 "GaussianActor needs 0 < sigma_min < sigma_init < sigma_max, got "
                 f"{self.sigma_min}, {self.sigma_init}, {self.sigma_max}"
             )
+        super().__post_init__()
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         h = MLP(self.hidden_sizes)(obs)
         mean = jnp.tanh(dense(self.action_dim, gain=0.01)(h))
         lo, hi = math.log(self.sigma_min), math.log(self.sigma_max)
@@ -93,10 +97,13 @@ class ValueCritic(nn.Module):
     num_heads: int = 1
     hidden_sizes: Sequence[int] = HIDDEN_SIZES
 
-    @nn.compact
-    def __call__(self, obs: jax.Array) -> jax.Array:
+    def __post_init__(self):
         if self.num_heads < 1:
             raise ValueError(f"ValueCritic needs num_heads >= 1, got {self.num_heads}")
+        super().__post_init__()
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
         return dense(self.num_heads, gain=1.0)(MLP(self.hidden_sizes)(obs))
 
 
@@ -143,6 +150,14 @@ class SquashedGaussianActor(nn.Module):
     log_std_max: float = 2.0
     hidden_sizes: Sequence[int] = HIDDEN_SIZES
 
+    def __post_init__(self):
+        if not self.log_std_min < self.log_std_max:
+            raise ValueError(
+                "SquashedGaussianActor needs log_std_min < log_std_max, got "
+                f"{self.log_std_min}, {self.log_std_max}"
+            )
+        super().__post_init__()
+
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
         h = MLP(self.hidden_sizes)(obs)
@@ -179,10 +194,13 @@ class QCritic(nn.Module):
     num_critics: int = 1
     hidden_sizes: Sequence[int] = HIDDEN_SIZES
 
-    @nn.compact
-    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
+    def __post_init__(self):
         if self.num_critics < 1:
             raise ValueError(f"QCritic needs num_critics >= 1, got {self.num_critics}")
+        super().__post_init__()
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         ensemble = nn.vmap(
             _QNetwork,
             variable_axes={"params": 0},

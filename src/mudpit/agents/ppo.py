@@ -37,6 +37,7 @@ from mudpit.agents.shells import ActorCriticShell
 from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
+    check_config_order,
     check_config_ranges,
     clipped_surrogate,
     env_loop_step,
@@ -75,6 +76,8 @@ class PPOConfig:
             nonnegative=("ent_coef", "vf_coef"),
             counts=("epochs", "minibatch_size", "num_envs", "rollout_steps"),
         )
+        # the actor's sigma bound is a tanh onto [log sigma_min, log sigma_max] from sigma_init, inside
+        check_config_order(self, "sigma_min", "sigma_init", "sigma_max", strict=True)
         if (self.num_envs * self.rollout_steps) % self.minibatch_size:
             raise ValueError(
                 f"num_envs * rollout_steps = {self.num_envs * self.rollout_steps} is not divisible by "

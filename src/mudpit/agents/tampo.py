@@ -92,6 +92,7 @@ from mudpit.agents.training import (
     EnvLoop,
     IterationLog,
     Transition,
+    check_config_order,
     check_config_ranges,
     clipped_surrogate,
     env_loop_step,
@@ -160,6 +161,10 @@ class TAMPOConfig:
                 f"TAMPOConfig.gae_next_value must be one of {', '.join(GAE_NEXT_VALUES)}, "
                 f"got {self.gae_next_value!r}"
             )
+        # alpha decays from alpha_0 towards its floor alpha_min (Eq. 35); the actor's sigma bound is a
+        # tanh onto [log sigma_min, log sigma_max] that starts at sigma_init, strictly inside
+        check_config_order(self, "alpha_min", "alpha_0")
+        check_config_order(self, "sigma_min", "sigma_init", "sigma_max", strict=True)
         if self.num_value_heads < 2 and self.lambda_v > 0.0:
             raise ValueError("sigma_V needs an ensemble: num_value_heads >= 2 when lambda_v > 0")
         if (self.num_envs * self.rollout_steps) % self.minibatches:

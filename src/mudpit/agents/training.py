@@ -17,6 +17,7 @@ vmaps seeds, scans iterations and turns the :class:`IterationLog` into the per-e
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -210,6 +211,18 @@ def check_config_ranges(
             value = getattr(config, name)
             if not ok(value):
                 raise ValueError(f"{cls}.{name} must be {wanted}, got {value!r}")
+
+
+def check_config_order(config, *names: str, strict: bool = False) -> None:
+    """Refuse fields that are out of order (``names`` from the smallest up: each <= the next, or < with
+    ``strict``) with a ValueError naming the config, the fields and their values, so that a pair such
+    as alpha_min above alpha_0 is refused with the config, not found out in training (or never)."""
+    values = [getattr(config, name) for name in names]
+    ordered = all(a < b if strict else a <= b for a, b in itertools.pairwise(values))
+    if not ordered:
+        relation = " < " if strict else " <= "
+        shown = ", ".join(f"{name} = {value!r}" for name, value in zip(names, values, strict=True))
+        raise ValueError(f"{type(config).__name__} needs {relation.join(names)}, got {shown}")
 
 
 def off_policy_updates_per_iteration(config) -> int:
