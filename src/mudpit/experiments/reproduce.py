@@ -364,7 +364,7 @@ def plan_status(plan: Plan, out_dir, window: int = 500) -> list[dict]:
                "success_pct": []}  # fmt: skip
         if state != "new":
             meta = checkpoint.read_metadata(run_dir)
-            cols = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
+            cols = load_log(run_dir / "episodes.npz", meta).columns()
             row |= {
                 "iterations": int(meta.get("iterations", 0)),
                 "wall_s": meta.get("total_wall_s"),

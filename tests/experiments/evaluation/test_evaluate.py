@@ -281,7 +281,7 @@ def test_corrupt_or_foreign_runs_are_refused(tiny_run, pits_csv, tmp_path, capsy
     shutil.copytree(tiny_run[0], edited)
     meta = json.loads((edited / checkpoint.METADATA).read_text())
     meta["run"]["config"]["num_envs"] = 16
-    (edited / checkpoint.METADATA).write_text(json.dumps(meta))
+    checkpoint.write_metadata(edited, meta)  # re-sealed: the config hash must catch it
     assert main([*argv, str(edited)]) == 2
     assert "does not match its config hash" in capsys.readouterr().err
 
@@ -291,7 +291,7 @@ def test_corrupt_or_foreign_runs_are_refused(tiny_run, pits_csv, tmp_path, capsy
     world_meta = json.loads((other_world / checkpoint.METADATA).read_text())
     world_meta["run"]["world"]["moduli_scale"] = 0.8
     world_meta["config_hash"] = checkpoint.config_hash(world_meta["run"])
-    (other_world / checkpoint.METADATA).write_text(json.dumps(world_meta))
+    checkpoint.write_metadata(other_world, world_meta)
     assert main([*argv, str(other_world)]) == 2
     assert "world with other vehicle knobs" in capsys.readouterr().err
 
@@ -300,7 +300,7 @@ def test_corrupt_or_foreign_runs_are_refused(tiny_run, pits_csv, tmp_path, capsy
     old = tmp_path / "old"
     shutil.copytree(tiny_run[0], old)
     del meta["run"]
-    (old / checkpoint.METADATA).write_text(json.dumps(meta))
+    checkpoint.write_metadata(old, meta)
     assert main([*argv, str(old)]) == 2
     assert "this run expects" in capsys.readouterr().err
 

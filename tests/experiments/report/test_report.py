@@ -146,7 +146,7 @@ def test_a_changed_checkpoint_is_evaluated_again_and_a_foreign_world_refused(rep
     meta = json.loads((runs / "tampo" / checkpoint.METADATA).read_text())
     meta["run"]["world"]["moduli_scale"] = 0.8  # trained in another world (hash made to match)
     meta["config_hash"] = checkpoint.config_hash(meta["run"])
-    (runs / "tampo" / checkpoint.METADATA).write_text(json.dumps(meta))
+    checkpoint.write_metadata(runs / "tampo", meta)
     with pytest.raises(checkpoint.CheckpointError, match=r"run tampo: .*world with other vehicle knobs"):
         write_report(runs, target, reps=REPS, progress=False, sets=SETS, scenario_limit=LIMIT)
 

@@ -170,6 +170,26 @@ def test_export_of_a_non_default_run_needs_its_command(tiny_run_dir, tmp_path):
         export_policy(tiny_run_dir, [1, 1], tmp_path, command=COMMAND)
 
 
+def test_a_run_whose_checkpoint_counts_were_edited_is_not_exported(tiny_run_dir, tmp_path, capsys):
+    """Issue 36, 2: log_rows edited in a finished run must not export the first rows as the whole log."""
+    from mudpit.experiments.store import checkpoint
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run_dir, run)
+    meta = json.loads((run / checkpoint.METADATA).read_text())
+    edited = {**meta, "log_rows": meta["log_rows"] // 2}
+    argv = ["export", "--run", str(run), "--seeds", "all", "--train-command", COMMAND]
+    (run / checkpoint.METADATA).write_text(json.dumps(edited, indent=2))
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 2
+    assert "was altered after it was written" in capsys.readouterr().err
+    checkpoint.write_metadata(run, edited)  # sealed again: the log itself still disagrees
+    assert main([*argv, "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert f"episode log {run / 'episodes.npz'} does not match its checkpoint" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
 def test_damaged_or_foreign_exports_are_refused(export, pits, tmp_path):
     env_params = evaluation.env_params_for(pits, Export.read(export).env_config())
 

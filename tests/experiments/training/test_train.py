@@ -22,6 +22,7 @@ from mudpit.experiments.store import checkpoint
 from mudpit.experiments.training.overrides import parse_overrides
 from mudpit.experiments.training.progress import TENSORBOARD_DIR
 from mudpit.experiments.training.train import (
+    load_log,
     parse_seeds,
     plan,
     run_description,
@@ -362,3 +363,19 @@ def test_without_tensorboardx_training_goes_on_and_says_once_how_to_get_curves(
         )
     assert capsys.readouterr().out.count("pip install 'mudpit[tensorboard]'") == 1
     assert checkpoint.exists(tmp_path / "a") and not (tmp_path / "a" / TENSORBOARD_DIR).exists()
+
+
+def test_the_log_counts_of_a_checkpoint_are_cross_checked_against_the_log(tmp_path):
+    """log_rows and episodes_per_seed must be the log's own counts of the iterations done; the rows of a
+    chunk a kill left beyond the checkpoint (iteration >= iterations) are dropped, not counted."""
+    path = tmp_path / "episodes.npz"
+    seed = np.array([0, 1, 0, 1, 1, 0, 0])
+    iteration = np.array([0, 0, 1, 1, 1, 2, 2])  # the last two: a chunk redone on resume
+    np.savez(path, seed=seed, iteration=iteration, success=np.zeros(7, bool))
+    meta = {"iterations": 2, "log_rows": 5, "episodes_per_seed": [2, 3], "run": {"seeds": [0, 1]}}
+    assert len(load_log(path, meta)) == 5
+    for edit in ({"log_rows": 3}, {"episodes_per_seed": [3, 2]}, {"iterations": 3}, {"log_rows": 7}):
+        with pytest.raises(checkpoint.CheckpointError, match=f"episode log {path} does not match"):
+            load_log(path, {**meta, **edit})
+    with pytest.raises(checkpoint.CheckpointError, match="holds fewer than the checkpoint's 9 rows"):
+        load_log(path, {**meta, "log_rows": 9})

@@ -164,13 +164,16 @@ class RunDirectory(_Described):
         return result["run"]["description"]
 
     def training_log(self) -> dict[str, np.ndarray]:
-        """The per-episode log columns of :data:`~mudpit.experiments.store.export.LOG_COLUMNS`."""
+        """The per-episode log columns of :data:`~mudpit.experiments.store.export.LOG_COLUMNS`: the rows
+        its checkpoint counts, after the log's counts are checked against it (``load_log``)."""
+        from mudpit.experiments.training.train import load_log  # training imports evaluation
+
         path = self.path / "episodes.npz"
-        try:
-            with np.load(path, allow_pickle=False) as log:
-                return {k: log[k] for k in LOG_COLUMNS}
-        except (OSError, ValueError, KeyError) as err:
-            raise ValueError(f"its episode log {path} is unreadable ({err})") from None
+        columns = load_log(path, self.meta).columns()
+        missing = [k for k in LOG_COLUMNS if k not in columns]
+        if missing and columns:
+            raise ValueError(f"its episode log {path} lacks the column(s) {missing}; train it again")
+        return {k: columns.get(k, np.zeros(0)) for k in LOG_COLUMNS}
 
     def identity(self) -> dict:
         """What its evaluations depend on: the checkpoint's identity and progress (its state's SHA-256)."""

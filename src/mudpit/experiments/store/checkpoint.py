@@ -7,19 +7,27 @@ A checkpoint in directory ``DIR`` is
   ``flax.serialization.msgpack_serialize``: dtypes and shapes, no Python objects, nothing executable);
 * ``DIR/checkpoint.json`` - what the state is: algorithm, variant, config and its hash, package version,
   the git commit(s) of the source tree that trained it, iterations and episodes done, environment steps,
-  the state file's name, size and SHA-256.
+  the state file's name, size and SHA-256, and ``metadata_sha256``, the SHA-256 of its own canonical JSON
+  (sorted keys) without that field.
 
 Both are written atomically and the JSON last, so a kill at any moment leaves the previous complete
-checkpoint in force. Loading refuses (``CheckpointError``, saying which check failed and what to do) a
-missing or unreadable JSON, a state file whose size or hash differs (truncated or corrupt), a run of
-another algorithm, package version or config (naming the fields of the run description that differ),
-and a state whose leaf paths, shapes or dtypes differ from the template's (naming the first path).
+checkpoint in force. Every number the JSON holds is trusted by a reader (the export takes ``log_rows``
+rows of the log, the report counts ``episodes_per_seed``), so the JSON is hashed: reading it refuses
+one edited by hand (``metadata_sha256`` differs; :func:`write_metadata` re-seals a deliberate edit), and
+the readers of the episode log cross-check its counts against the log itself
+(:func:`mudpit.experiments.training.train.load_log`). Loading refuses (``CheckpointError``, saying
+which check failed and what to do) a missing or unreadable JSON, a state file whose size or hash
+differs (truncated or corrupt), a run of another algorithm, package version or config (naming the
+fields of the run description that differ), and a state whose leaf paths, shapes or dtypes differ
+from the template's (naming the first path).
 Keys by path, not by position, so that two leaves of one shape (the actor's and the critic's trunks)
 can never trade places unnoticed when the tree changes.
 
 Format 1 (mudpit 0.1) keyed the leaves by their index in ``jax.tree.leaves``; it is still read, in that
 order, so that the runs it holds can be evaluated and exported (a 0.1 run cannot be resumed: the package
-version is part of the identity).
+version is part of the identity). Format 2 is format 3 without ``metadata_sha256``: still read and
+resumed (its counts are then cross-checked against the log only), and written as format 3 by the next
+checkpoint.
 """
 
 from __future__ import annotations
@@ -37,9 +45,14 @@ from flax import serialization
 from mudpit.experiments.store.files import atomic_write_bytes, atomic_write_text
 
 METADATA = "checkpoint.json"
-FORMAT_VERSION = 2
-#: Formats :func:`load` reads: 1 keyed the leaves by index (module docstring).
-READABLE_FORMATS = (1, 2)
+FORMAT_VERSION = 3
+#: Formats :func:`load` reads: 1 keyed the leaves by index, 2 carried no ``metadata_sha256`` (module
+#: docstring).
+READABLE_FORMATS = (1, 2, 3)
+#: The first format whose JSON carries :data:`METADATA_HASH`, and must.
+HASHED_FORMAT = 3
+#: The field of checkpoint.json that holds the SHA-256 of the rest of it (:func:`metadata_sha256`).
+METADATA_HASH = "metadata_sha256"
 #: How many differing fields a refusal names before it says how many more there are.
 NAMED_DIFFERENCES = 6
 #: Run-description keys that restate others (``overrides``: config and env as ``--set`` items), left out
@@ -64,6 +77,20 @@ class Identity:
 def config_hash(payload: dict) -> str:
     """SHA-256 (first 16 hex digits) of a JSON-able description of everything that shapes the run."""
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def metadata_sha256(meta: dict) -> str:
+    """SHA-256 of the canonical JSON (sorted keys) of a checkpoint's metadata less its own hash field."""
+    rest = {k: v for k, v in meta.items() if k != METADATA_HASH}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
+
+
+def write_metadata(directory: Path, meta: dict) -> Path:
+    """Write ``meta`` as the checkpoint.json of ``directory``, atomically, sealed by its
+    :data:`METADATA_HASH` (format 3)."""
+    sealed = {**meta, "format": FORMAT_VERSION}
+    sealed[METADATA_HASH] = metadata_sha256(sealed)
+    return atomic_write_text(Path(directory) / METADATA, json.dumps(sealed, indent=2))
 
 
 def flat_fields(description: dict) -> dict[str, object]:
@@ -136,7 +163,7 @@ def save(directory: Path, state, identity: Identity, progress: dict) -> Path:
         "leaves": len(leaves),
     }
     previous = read_metadata(directory) if (directory / METADATA).exists() else None
-    atomic_write_text(directory / METADATA, json.dumps(meta, indent=2))
+    write_metadata(directory, meta)
     if previous is not None and previous.get("state_file") not in (None, name):
         (directory / previous["state_file"]).unlink(missing_ok=True)
     return directory / METADATA
@@ -161,6 +188,12 @@ def read_metadata(directory: Path) -> dict:
         raise CheckpointError(
             f"{path} is not a mudpit checkpoint of format {' or '.join(map(str, READABLE_FORMATS))}; delete "
             f"{directory} or train into another --out directory"
+        )
+    if meta["format"] >= HASHED_FORMAT and meta.get(METADATA_HASH) != metadata_sha256(meta):
+        raise CheckpointError(
+            f"{path} was altered after it was written (its {METADATA_HASH} does not match its content): an "
+            f"edited count or config would silently change what is resumed, exported or reported; restore "
+            f"the file, or delete {directory} and train again"
         )
     return meta
 

@@ -135,6 +135,7 @@ class _Part:
                 meta["episodes_per_seed"],
                 meta["iterations"],
             )
+            _run_log(path, meta)  # its counts against the log, before the minute the actor takes to load
             command = given_command or _train_command(path, meta)
             commit = ", ".join(meta.get("source_commits", [])) or checkpoint.source_commit()
             env_steps = meta["env_steps_per_seed"]
@@ -199,7 +200,7 @@ def _check_one_training(parts: list[_Part]) -> None:
 
 def _run_log(run_dir: Path, meta: dict) -> dict[str, np.ndarray]:
     """The run's per-episode log, every column."""
-    columns = load_log(run_dir / "episodes.npz", int(meta.get("log_rows", 0))).columns()
+    columns = load_log(run_dir / "episodes.npz", meta).columns()
     missing = [c for c in LOG_COLUMNS if c not in columns]
     if missing:
         raise ExportError(f"{run_dir}: its episode log lacks the column(s) {missing}; train it again")
@@ -226,7 +227,7 @@ def _train_command(run_dir: Path, meta: dict) -> str:
     if not on_training_set or not in_default_world:
         raise ExportError(
             f"{run_dir} was not trained on mudpit train's training set in the default world; pass the "
-            "command that trained it"
+            "command that trained it with --train-command"
         )
     overrides = config_overrides(
         meta["algorithm"], meta["variant"], description["config"], description["env"]

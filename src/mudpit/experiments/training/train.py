@@ -333,14 +333,19 @@ class EpisodeLog:
         atomic_write_bytes(path, buf.getvalue())
 
 
-def load_log(path: Path, rows: int) -> EpisodeLog:
-    """The first ``rows`` rows of a saved log (a kill between the log and the checkpoint leaves extra
-    rows of the chunk that the resumed run will redo)."""
-    if rows == 0:
+def load_log(path: Path, meta: dict) -> EpisodeLog:
+    """The rows of a saved log that the checkpoint ``meta`` counts (its ``log_rows``: a kill between the
+    log and the checkpoint leaves extra rows of the chunk that the resumed run will redo), refused
+    (``CheckpointError``) unless the log agrees with every count ``meta`` gives of it: ``log_rows`` is
+    the number of its rows of the iterations done (``iteration`` below ``iterations``, a prefix: chunks
+    are appended in order), and ``episodes_per_seed`` their count per seed of the run. A checkpoint
+    without some of these fields (older, or a benchmark's) is checked on those it has."""
+    rows = int(meta.get("log_rows", 0))
+    if rows == 0 and not path.exists():  # a chunk that finished no episode may leave none
         return EpisodeLog()
     try:
         with np.load(path, allow_pickle=False) as f:
-            columns = {k: f[k][:rows] for k in f.files}
+            columns = {k: f[k] for k in f.files}
     except FileNotFoundError:
         raise checkpoint.CheckpointError(
             f"episode log {path} is missing; restore it, or delete {path.parent} and train again"
@@ -351,11 +356,35 @@ def load_log(path: Path, rows: int) -> EpisodeLog:
             f"episode log {path} is truncated or corrupt ({err}); restore it from a copy, or delete "
             f"{path.parent} and train again"
         ) from None
-    if any(len(v) != rows for v in columns.values()):
+    if not columns and rows == 0:  # the log of no episode holds no column
+        return EpisodeLog()
+    if "seed" not in columns or any(len(v) < rows for v in columns.values()):
         raise checkpoint.CheckpointError(
             f"episode log {path} holds fewer than the checkpoint's {rows} rows; delete {path.parent}"
         )
-    return EpisodeLog(columns)
+    mismatch = _log_count_mismatch(columns, rows, meta)
+    if mismatch:
+        raise checkpoint.CheckpointError(
+            f"episode log {path} does not match its checkpoint ({mismatch}): one of them was altered or "
+            f"replaced; restore both from a copy, or delete {path.parent} and train again"
+        )
+    return EpisodeLog({k: v[:rows] for k, v in columns.items()})
+
+
+def _log_count_mismatch(columns: dict[str, np.ndarray], rows: int, meta: dict) -> str | None:
+    """How the log's own counts differ from those the checkpoint states of it, or None."""
+    if "iteration" in columns and "iterations" in meta:
+        done = int(np.sum(columns["iteration"] < int(meta["iterations"])))
+        in_order = bool(np.all(columns["iteration"][:rows] < int(meta["iterations"])))
+        if done != rows or not in_order:
+            return f"{done} rows of its {meta['iterations']} iterations, log_rows {rows}"
+    counts = meta.get("episodes_per_seed")
+    seeds = (meta.get("run") or {}).get("seeds")
+    if counts is not None and seeds is not None:
+        held = [int(np.sum(columns["seed"][:rows] == seed)) for seed in seeds]
+        if held != list(counts) or sum(held) != rows:
+            return f"episodes per seed {seeds}: {held} in the log, {list(counts)} in the checkpoint"
+    return None
 
 
 # ---- the run --------------------------------------------------------------------------------------------
@@ -402,7 +431,7 @@ def train(
         if checkpoint.exists(out):
             ts, meta = checkpoint.load(out, ts, identity, description)
             done_iterations = int(meta["iterations"])
-            log = load_log(out / "episodes.npz", int(meta["log_rows"]))
+            log = load_log(out / "episodes.npz", meta)
             # A checkpoint written before the field existed counts its earlier sittings as 0 s.
             earlier_s = float(meta.get("total_wall_s", 0.0))
             commits = list(meta.get("source_commits", []))
