@@ -54,6 +54,27 @@ def test_reset_options_and_step_info(genv):
         genv.reset(options={"scenario": 9})
 
 
+def test_a_failed_first_reset_leaves_a_made_env_usable_with_the_checker_on():
+    """Issue 36, 3: Gymnasium's passive checker marks its first reset checked before running it; a
+    first reset that raised made every later first step a TypeError inside the checker."""
+    env = gymnasium.make("MudPitEscape-v0", scenario_ids=SCENARIOS, disable_env_checker=False)
+    checkers = []
+    inner = env
+    while isinstance(inner, gymnasium.Wrapper):
+        checkers += [inner] * isinstance(inner, gymnasium.wrappers.PassiveEnvChecker)
+        inner = inner.env
+    assert checkers, "the env checker is on"
+    with pytest.raises(ValueError, match="not in this bank"):
+        env.reset(options={"scenario": "typo"})
+    with pytest.raises(ValueError, match="heading_index must be an integer"):
+        env.reset(options={"heading_index": -1})
+    obs, _ = env.reset(seed=0, options={"scenario": EASY})
+    obs, reward, terminated, truncated, _ = env.step(np.array([0.0, 1.0], np.float32))
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward) and not (terminated or truncated)
+    env.step(np.array([0.0, 1.0], np.float32))
+    env.close()
+
+
 def test_the_episode_ends_in_success_on_the_easy_pit(genv):
     genv.reset(seed=1, options={"scenario": EASY})
     for _ in range(120):

@@ -21,6 +21,14 @@ box, as the action mapping documents (Gaussian policies sample outside it). Step
 ended (or none yet) raises Gymnasium's ``ResetNeeded``, as its ``OrderEnforcing`` wrapper does before the
 first reset: a stale state would pay its terminal reward again.
 
+A reset refused for a bad option changes nothing (the options are checked before the RNG is seeded), and
+leaves the environment usable through ``gymnasium.make``'s ``PassiveEnvChecker`` too. Gymnasium 1.x's
+checker marks its first reset as checked *before* it runs it, so when that reset raises, the checker
+holds no reset data and every later first ``step`` fails with a ``TypeError`` inside the checker, even
+after a good reset. :func:`_recover_failed_first_reset` patches the checker's ``reset``, for this
+package's environment only, so that a first reset that raised counts as not yet checked: the next one
+is checked as the first.
+
 ``terminated`` and ``truncated`` are the functional step's own flags, so the timeout semantics of
 ``EnvConfig.timeout`` reach Gymnasium users unchanged: by default a timeout is ``terminated`` (the
 paper's failure with -k_term); with ``timeout="truncate"`` it is ``truncated``, which Stable-Baselines3
@@ -110,6 +118,29 @@ def _checked_reset_options(options: dict | None) -> dict:
     return options
 
 
+def _recover_failed_first_reset() -> None:
+    """Make Gymnasium's ``PassiveEnvChecker`` treat a first reset of a :class:`MudPitEscapeEnv` that
+    raised as not done (module docstring). Idempotent; a Gymnasium whose checker lacks the
+    ``checked_reset`` flag is left alone."""
+    checker = gymnasium.wrappers.PassiveEnvChecker
+    if getattr(checker.reset, "_mudpit_recovers_failed_reset", False):
+        return
+    original = checker.reset
+
+    @functools.wraps(original)
+    def reset(self, *, seed=None, options=None):
+        first = getattr(self, "checked_reset", None) is False
+        try:
+            return original(self, seed=seed, options=options)
+        except BaseException:
+            if first and isinstance(self.unwrapped, MudPitEscapeEnv):
+                self.checked_reset = False  # it checked nothing: the next reset is the first
+            raise
+
+    reset._mudpit_recovers_failed_reset = True
+    checker.reset = reset
+
+
 class MudPitEscapeEnv(gymnasium.Env):
     """One mud-pit escape episode at a time (Gymnasium API).
 
@@ -146,15 +177,22 @@ class MudPitEscapeEnv(gymnasium.Env):
         self._path: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
         options = _checked_reset_options(options)
         p = self.env_params
-        scenario = _scenario_index(p, options.get("scenario"), self.np_random)
-        heading = options.get("heading_index")
+        # every option is checked before the RNG is seeded or drawn: a refused reset changes nothing
+        chosen, heading = options.get("scenario"), options.get("heading_index")
+        if chosen is not None:
+            _scenario_index(p, chosen, None)
+        if heading is not None and not (
+            isinstance(heading, (int, np.integer))
+            and not isinstance(heading, bool)
+            and 0 <= heading < p.n_headings
+        ):
+            raise ValueError(f"heading_index must be an integer in [0, {p.n_headings}), got {heading!r}")
+        super().reset(seed=seed)
+        scenario = _scenario_index(p, chosen, self.np_random)
         if heading is None:
             heading = int(self.np_random.integers(p.n_headings))
-        elif not 0 <= int(heading) < p.n_headings:
-            raise ValueError(f"heading_index must be in [0, {p.n_headings}), got {heading}")
         obs, self.state = _reset(p, scenario, int(heading))
         self._reset_needed = None
         self._path = [np.asarray(self.state.sensors.drum_pos[:2])]
@@ -329,5 +367,7 @@ def _per_env(value, n: int, name: str) -> list:
         return list(value)
     return [value] * n
 
+
+_recover_failed_first_reset()
 
 __all__ = ["ENV_ID", "MudPitEscapeEnv", "MudPitEscapeVectorEnv"]
