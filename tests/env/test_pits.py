@@ -10,6 +10,7 @@ import pytest
 from gymnasium.error import ResetNeeded
 
 import mudpit  # noqa: F401  (registers MudPitEscape-v0)
+import mudpit.env.pits as pits_module
 from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv, resolve_scenarios
 from mudpit.env.pits import read_scenarios_csv
@@ -122,3 +123,48 @@ def test_the_paper_pits_lie_inside_their_own_envelope():
     """The envelope is the paper's sets' extrema: the most extreme paper pits pass as Scenario objects."""
     extremes = [get_scenario(s) for s in (EASY, HARD, "extrap-mu0.68-b4.8-d1.00")]
     assert resolve_scenarios(scenarios=extremes) == tuple(extremes)
+
+
+def test_a_long_csv_is_checked_without_a_bisection_per_row_and_shows_a_bar(tmp_path, monkeypatch, capsys):
+    """Issue 36, 5: the interference flag of every row is one vectorised computation (the per-row
+    d_max bisection cost 0.05-0.1 s a row), with a progress bar on a terminal."""
+    import mudpit.env.pits as pits
+    import mudpit.terrain.scenarios as scenarios
+
+    def per_row(b_m):
+        raise AssertionError("a bisection per row")
+
+    monkeypatch.setattr(scenarios, "geometric_d_max", per_row)
+    monkeypatch.setattr(pits, "_BAR_FROM_PITS", 3)
+    monkeypatch.setattr(pits, "_stderr_is_terminal", lambda: True)
+    rows = "".join(f"0.5,{2.0 + 0.01 * k},0.3\n" for k in range(5))
+    path = tmp_path / "many.csv"
+    path.write_text("mu_base,b_m,depth\n" + rows)
+    read = read_scenarios_csv(path)
+    assert len(read) == 5 and not any(s.interference for s in read)
+    assert "checking pit geometry" in capsys.readouterr().err
+
+
+def test_distinct_pits_without_ids_get_distinct_ids_and_a_repeat_is_named_as_one(tmp_path):
+    """Issue 36, 6: automatic ids rounded to 2 decimals made mu 0.4512 and 0.4538 collide, and the
+    refusal asked for ids the user never typed."""
+    path = tmp_path / "pits.csv"
+    path.write_text("mu_base,b_m,depth,noise_seed\n0.4512,2.0,0.3,0\n0.4538,2.0,0.3,0\n0.45,2.0,0.3,0\n")
+    ids = [s.id for s in read_scenarios_csv(path)]
+    assert ids == ["custom-mu0.4512-b2.0-d0.30", "custom-mu0.4538-b2.0-d0.30", "custom-mu0.45-b2.0-d0.30"]
+    path.write_text("mu_base,b_m,depth,noise_seed\n0.45,2.0,0.3,0\n0.45,2.0,0.3,7\n")  # only the seed differs
+    assert len({s.id for s in read_scenarios_csv(path)}) == 2
+    message = refusal(tmp_path, "mu_base,b_m,depth\n0.45,2.0,0.3\n0.45,2.0,0.3\n")
+    assert "bad.csv:3: id = 'custom-mu0.45-b2.0-d0.30': the same pit as line 2" in message
+    assert "give each pit its own id" not in message
+    assert "repeats the id of line 2" in refusal(
+        tmp_path, "mu_base,b_m,depth,id\n0.45,2,0.3,a\n0.5,2,0.3,a\n"
+    )
+
+
+def test_a_csv_of_many_bad_rows_names_the_first_few_and_counts_the_rest(tmp_path):
+    """Issue 36, 9: 10,000 bad rows printed 10,001 lines."""
+    message = refusal(tmp_path, "mu_base,b_m,depth\n" + "9.0,2.0,0.3\n" * 500)
+    lines = message.splitlines()
+    assert lines[0].startswith("500 bad value(s) in") and len(lines) == 2 + pits_module.SHOWN_PROBLEMS
+    assert lines[-1].startswith(f"... and {500 - pits_module.SHOWN_PROBLEMS} more")

@@ -32,3 +32,20 @@ def test_wider_pits_allow_deeper_pits_beyond_the_wheelbase():
     # same trend and order of magnitude as the printed (garbled) Eq. (5)
     ratio = np.array(d) / printed_formula_d_max(b)
     assert np.all((ratio > 0.8) & (ratio < 1.6))
+
+
+def test_many_pits_are_checked_at_once_as_each_alone():
+    """Issue 36, 5: a 10,000-row CSV took minutes at one bisection per row; the vectorised check gives
+    each pit's own clearance, block by block."""
+    from mudpit.terrain import interference
+
+    depth = np.array([0.2, 1.5, 0.9, 1.4, 0.05, 2.0])
+    b_m = np.array([1.0, 1.0, 3.0, 3.0, 5.0, 5.0])
+    one_by_one = [min_joint_clearance(d, b) for d, b in zip(depth, b_m, strict=True)]
+    blocks = []
+    at_once = interference.joint_clearances(depth, b_m, on_block=lambda done, total: blocks.append(done))
+    np.testing.assert_allclose(at_once, one_by_one, rtol=0, atol=1e-12)
+    assert blocks == [len(depth)]
+    flags = interference.interferes(depth, b_m)
+    assert flags.tolist() == [d > geometric_d_max(b) for d, b in zip(depth, b_m, strict=True)]
+    assert flags.any() and not flags.all()

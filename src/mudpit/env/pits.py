@@ -2,13 +2,16 @@
 
 A CSV of pits has a header line, then one row per pit: columns ``mu_base``, ``b_m``, ``depth``
 (required) and ``a_m``, ``noise_seed``, ``id`` (optional; a_m defaults to Eq. (4)'s
-max(b_m, 2 d / mu_base), noise_seed to 0, id to ``custom-muMU-bBM-dDEPTH``). A UTF-8 byte-order mark
-(as spreadsheet programs write) and spaces around the header's names are accepted.
+max(b_m, 2 d / mu_base), noise_seed to 0, id to ``custom-muMU-bBM-dDEPTH``, the values as written:
+``custom-mu0.45-b2.0-d0.30`` in the paper's precision, more digits where the row has them, so distinct
+pits never share an id; two rows that differ only in a_m or noise_seed get them appended too). A UTF-8
+byte-order mark (as spreadsheet programs write) and spaces around the header's names are accepted.
 
 :func:`read_scenarios_csv` reads such a file, :func:`checked_scenarios` checks Scenario objects, and
 :func:`user_scenarios` takes either. Every problem of every pit is reported in one ``ValueError``, one
-line each, blamed on the column that has it: a column's own checks come first, and the checks that
-combine columns (the rim slope, a_m against b_m and Eq. (4)) run only once every column is good.
+line each (the first :data:`SHOWN_PROBLEMS`, then their count), blamed on the column that has it: a
+column's own checks come first, and the checks that combine columns (the rim slope, a_m against b_m and
+Eq. (4)) run only once every column is good.
 
 A pit must be one the terrain can build (positive depth and b_m, a_m >= b_m and at or above Eq. (4)'s
 traction bound 2 d / mu_base, mu_base +- A_perlin physical) and lie inside the :class:`PitEnvelope`, the
@@ -39,6 +42,8 @@ CSV_OPTIONAL = ("a_m", "noise_seed", "id")
 _ENVELOPE_TOL = 1e-9
 #: Perlin seeds are 32-bit signed integers in the terrain layer.
 _NOISE_SEED_END = 2**31
+#: How many bad values a refusal names, one line each, before it gives the count of the rest.
+SHOWN_PROBLEMS = 20
 
 
 @dataclass(frozen=True)
@@ -174,7 +179,9 @@ def _pit_problems(values: dict, envelope: PitEnvelope) -> list[tuple[str, str]]:
 def read_scenarios_csv(path, config: EnvConfig = EnvConfig()) -> tuple[Scenario, ...]:
     """The pits of a CSV file as scenarios (the module docstring gives the columns and the checks).
 
-    Every bad row is reported in one ``ValueError``, one line each: ``FILE:LINE: column = value: why``.
+    Every bad row is reported in one ``ValueError``, one line each: ``FILE:LINE: column = value: why``
+    (the first :data:`SHOWN_PROBLEMS`, then how many more). The interference flag of every pit is
+    computed at once (:func:`~mudpit.terrain.interference.interferes`), with a bar on a terminal.
     """
     path = Path(path)
     header, rows = _csv_rows(path)
@@ -182,19 +189,85 @@ def read_scenarios_csv(path, config: EnvConfig = EnvConfig()) -> tuple[Scenario,
     if not rows:
         raise ValueError(f"{path}: no pits (a header line, then one row per pit)")
     envelope = pit_envelope(config)
-    errors, scenarios, line_of_id = [], [], {}
+    errors, good = [], []
     for line, row in rows:
         problems, scenario = _scenario_of_row(row, envelope)
-        if scenario is not None and scenario.id in line_of_id:
-            why = f"repeats the id of line {line_of_id[scenario.id]}; give each pit its own id"
-            problems.append(("id", scenario.id, why))
         errors += [f"{path}:{line}: {col} = {val!r}: {why}" for col, val, why in problems]
         if not problems:
-            line_of_id[scenario.id] = line
-            scenarios.append(scenario)
+            good.append((line, row, scenario))
+    errors += _repeated_ids(path, good)
     if errors:
-        raise ValueError(f"{len(errors)} bad value(s) in {path}:\n" + "\n".join(errors))
-    return tuple(scenarios)
+        raise ValueError(_problem_list(f"in {path}", errors))
+    flags = _interference_flags([s for _, _, s in good])
+    return tuple(
+        dataclasses.replace(s, interference=bool(f)) for (_, _, s), f in zip(good, flags, strict=True)
+    )
+
+
+def _problem_list(where: str, errors: list[str]) -> str:
+    """The refusal of many bad values: their count, the first :data:`SHOWN_PROBLEMS`, one a line, and how
+    many more there are (a file of 10,000 bad rows is a few lines, not 10,001)."""
+    more = len(errors) - SHOWN_PROBLEMS
+    tail = [f"... and {more} more (fix these and run again to see the rest)"] if more > 0 else []
+    return f"{len(errors)} bad value(s) {where}:\n" + "\n".join(errors[:SHOWN_PROBLEMS] + tail)
+
+
+def _repeated_ids(path: Path, good: list) -> list[str]:
+    """The refusals of rows whose id another row has. An id the user wrote must be unique; an automatic
+    id (the row's values) is made longer by a_m and noise_seed where two rows share it, and two rows that
+    still share it hold the same pit twice."""
+    lines_of: dict[str, list[int]] = {}
+    for k, (_, _, scenario) in enumerate(good):
+        lines_of.setdefault(scenario.id, []).append(k)
+    for sid, ks in lines_of.items():
+        automatic = all(not (good[k][1].get("id") or "").strip() for k in ks)
+        if automatic and len({(good[k][2].a_m, good[k][2].noise_seed) for k in ks}) > 1:
+            for k in ks:
+                line, row, s = good[k]
+                good[k] = (line, row, dataclasses.replace(s, id=f"{sid}-a{s.a_m!r}-s{s.noise_seed}"))
+    errors, line_of_id = [], {}
+    for line, row, scenario in good:
+        sid = scenario.id
+        if sid in line_of_id:
+            first = line_of_id[sid]
+            why = (
+                f"repeats the id of line {first}; give each pit its own id"
+                if (row.get("id") or "").strip()
+                else f"the same pit as line {first} (every value equal); remove one of them, or give the "
+                "rows an id column to keep both"
+            )
+            errors.append(f"{path}:{line}: id = {sid!r}: {why}")
+        else:
+            line_of_id[sid] = line
+    return errors
+
+
+#: Pits from which :func:`_interference_flags` shows a bar (a terminal only): a few seconds of work.
+_BAR_FROM_PITS = 1000
+
+
+def _stderr_is_terminal() -> bool:
+    import sys
+
+    return sys.stderr.isatty()
+
+
+def _interference_flags(scenarios: list[Scenario]):
+    """The geometric interference flag of every pit, in vectorised blocks, with a bar on stderr while
+    many are computed (:func:`~mudpit.terrain.interference.interferes`)."""
+    from mudpit.terrain.interference import interferes
+
+    depth = [s.depth for s in scenarios]
+    b_m = [s.b_m for s in scenarios]
+    if len(scenarios) < _BAR_FROM_PITS or not _stderr_is_terminal():
+        return interferes(depth, b_m)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("checking pit geometry"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True, force_terminal=True), transient=True) as bar:
+        task = bar.add_task("", total=len(scenarios))
+        return interferes(depth, b_m, on_block=lambda done, _: bar.update(task, completed=done))
 
 
 def _csv_rows(path: Path) -> tuple[list[str], list[tuple[int, dict]]]:
@@ -258,9 +331,22 @@ def _scenario_of_row(row: dict, envelope: PitEnvelope) -> tuple[list, Scenario |
     mu, b_m, depth, a_m = values["mu_base"], values["b_m"], values["depth"], values.get("a_m")
     # a_m = max(b_m, kappa_a 2 d / mu_base) (Eq. 4) reproduces a given a_m with kappa_a >= 1
     kappa_a = max(1.0, a_m * mu / (2.0 * depth)) if a_m is not None else 1.0
-    scenario = custom_scenario(mu, b_m, depth, values.get("noise_seed", 0), kappa_a)
-    sid = (row.get("id") or "").strip() or scenario.id
+    # the interference flag is computed for every row at once (read_scenarios_csv)
+    scenario = custom_scenario(mu, b_m, depth, values.get("noise_seed", 0), kappa_a, interference=False)
+    sid = (row.get("id") or "").strip() or _automatic_id(mu, b_m, depth)
     return [], dataclasses.replace(scenario, id=sid, a_m=scenario.a_m if a_m is None else a_m)
+
+
+def _automatic_id(mu: float, b_m: float, depth: float) -> str:
+    """``custom-muMU-bBM-dDEPTH``: the paper's precision (mu and d to 2 decimals, b_m to 1) where it
+    holds the value exactly, else the value's shortest exact form, so that two distinct pits never
+    share an id (0.4512 and 0.4538 both rounded to 0.45 did)."""
+
+    def shown(value: float, decimals: int) -> str:
+        short = f"{value:.{decimals}f}"
+        return short if float(short) == value else repr(float(value))
+
+    return f"custom-mu{shown(mu, 2)}-b{shown(b_m, 1)}-d{shown(depth, 2)}"
 
 
 # ---- Scenario objects, and either ------------------------------------------------------------------------
@@ -295,7 +381,7 @@ def checked_scenarios(scenarios, config: EnvConfig = EnvConfig()) -> tuple[Scena
             errors.append(f"scenario {s.id!r}: the id repeats; give each pit its own id")
         seen.add(s.id)
     if errors:
-        raise ValueError(f"{len(errors)} bad value(s) in scenarios:\n" + "\n".join(errors))
+        raise ValueError(_problem_list("in scenarios", errors))
     return scenarios
 
 

@@ -41,28 +41,32 @@ def printed_formula_d_max(b_m):
     return b**2 / (4.066 * b - 3.42)
 
 
-def _profile_z(y: np.ndarray, depth_m: float, b_m: float) -> np.ndarray:
-    """Eq. (1) along the short axis (x = 0), exact (no fillet: the constraint is about the sharp rim)."""
+def _profile_z(y: np.ndarray, depth_m, b_m) -> np.ndarray:
+    """Eq. (1) along the short axis (x = 0), exact (no fillet: the constraint is about the sharp rim);
+    ``depth_m`` and ``b_m`` broadcast against ``y``."""
     return np.where(np.abs(y) < b_m, depth_m * (y**2 / b_m**2 - 1.0), 0.0)
 
 
-def _resting_centre_height(yc: np.ndarray, radius: float, depth_m: float, b_m: float) -> np.ndarray:
-    """Height of a wheel centre at horizontal positions ``yc`` resting on the profile (highest touch)."""
+def _resting_centre_height(yc: np.ndarray, radius: float, depth_m, b_m) -> np.ndarray:
+    """Height of a wheel centre at horizontal positions ``yc`` (pits, positions) resting on the profile
+    (highest touch); ``depth_m`` and ``b_m`` are (pits, 1)."""
     t = np.linspace(-radius, radius, 41)
     y = yc[..., None] + t
-    return np.max(_profile_z(y, depth_m, b_m) + np.sqrt(np.maximum(radius**2 - t**2, 0.0)), axis=-1)
+    z = _profile_z(y, depth_m[..., None], b_m[..., None])
+    return np.max(z + np.sqrt(np.maximum(radius**2 - t**2, 0.0)), axis=-1)
 
 
-def min_joint_clearance(depth_m: float, b_m: float, geom: PitchPlaneGeometry = PitchPlaneGeometry()) -> float:
-    """Smallest height of the joint's bottom above the ground while the roller climbs out along +y (m)."""
+def _joint_clearances(depth_m: np.ndarray, b_m: np.ndarray, geom: PitchPlaneGeometry) -> np.ndarray:
+    """:func:`min_joint_clearance` of every pit of the 1-D arrays ``depth_m`` and ``b_m`` at once."""
     rf, rr = geom.drum_radius_m, geom.rear_radius_m
     lf, lr = geom.joint_to_drum_m, geom.joint_to_rear_axle_m
+    d, b = depth_m[:, None], b_m[:, None]  # (pits, 1) against (pits, positions)
     # Body-frame offsets (forward, up) from the rear axle centre, machine level on flat ground.
     to_drum = np.array([lf + lr, rf - rr])
     to_joint = np.array([lr, geom.joint_clearance_m - rr])
     # Drum positions from "joint just inside the rim" to "rear wheel on the crest": the joint sweeps it.
-    y_drum = np.linspace(b_m + lf - lr - 0.5, b_m + lf + lr + 0.5, 161)
-    z_drum = _resting_centre_height(y_drum, rf, depth_m, b_m)
+    y_drum = b + np.linspace(lf - lr - 0.5, lf + lr + 0.5, 161)
+    z_drum = _resting_centre_height(y_drum, rf, d, b)
     # Pitch theta (nose up > 0) such that the rear wheel rests too: bisection, vectorised over positions.
     lo = np.full_like(y_drum, -0.8)
     hi = np.full_like(y_drum, 0.8)
@@ -71,7 +75,7 @@ def min_joint_clearance(depth_m: float, b_m: float, geom: PitchPlaneGeometry = P
         c, s = np.cos(theta), np.sin(theta)
         yr = y_drum - (c * to_drum[0] - s * to_drum[1])
         zr = z_drum - (s * to_drum[0] + c * to_drum[1])
-        return zr - _resting_centre_height(yr, rr, depth_m, b_m), yr, zr
+        return zr - _resting_centre_height(yr, rr, d, b), yr, zr
 
     for _ in range(30):  # gap decreases as the nose pitches up (rear sinks): monotone in theta
         mid = 0.5 * (lo + hi)
@@ -83,7 +87,39 @@ def min_joint_clearance(depth_m: float, b_m: float, geom: PitchPlaneGeometry = P
     c, s = np.cos(theta), np.sin(theta)
     yj = yr + c * to_joint[0] - s * to_joint[1]
     zj = zr + s * to_joint[0] + c * to_joint[1]
-    return float(np.min(zj - _profile_z(yj, depth_m, b_m)))
+    return np.min(zj - _profile_z(yj, d, b), axis=-1)
+
+
+def min_joint_clearance(depth_m: float, b_m: float, geom: PitchPlaneGeometry = PitchPlaneGeometry()) -> float:
+    """Smallest height of the joint's bottom above the ground while the roller climbs out along +y (m)."""
+    return float(_joint_clearances(np.array([depth_m], np.float64), np.array([b_m], np.float64), geom)[0])
+
+
+#: Pits per vectorised block of :func:`joint_clearances` (~14 MB per intermediate array).
+CLEARANCE_BLOCK = 256
+
+
+def joint_clearances(
+    depth_m, b_m, geom: PitchPlaneGeometry = PitchPlaneGeometry(), on_block=None
+) -> np.ndarray:
+    """:func:`min_joint_clearance` of many pits (arrays that broadcast), computed in vectorised blocks
+    of :data:`CLEARANCE_BLOCK` pits: ~1 ms a pit, where one call per pit costs 50-100 ms of NumPy
+    overhead. ``on_block(done, total)`` is called after each block (a progress bar)."""
+    depth, b = (np.ravel(a).astype(np.float64) for a in np.broadcast_arrays(depth_m, b_m))
+    out = np.empty(len(depth))
+    for start in range(0, len(depth), CLEARANCE_BLOCK):
+        end = min(start + CLEARANCE_BLOCK, len(depth))
+        out[start:end] = _joint_clearances(depth[start:end], b[start:end], geom)
+        if on_block is not None:
+            on_block(end, len(depth))
+    return out
+
+
+def interferes(depth_m, b_m, geom: PitchPlaneGeometry = PitchPlaneGeometry(), on_block=None) -> np.ndarray:
+    """Whether each pit breaks the geometric no-interference boundary: the joint touches the ground at
+    the pit's own depth (the same as ``depth > geometric_d_max(b_m)`` but for the bisection's 0.3 um,
+    at one clearance per pit instead of 24)."""
+    return joint_clearances(depth_m, b_m, geom, on_block) < 0.0
 
 
 @functools.lru_cache(maxsize=256)

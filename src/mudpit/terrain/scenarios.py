@@ -110,8 +110,11 @@ def make_scenario(
     noise_seed: int,
     tier: str,
     kappa_a: float = 1.0,
+    interference: bool | None = None,
 ) -> Scenario:
-    """Validate one parameter triple and derive everything a scenario carries."""
+    """Validate one parameter triple and derive everything a scenario carries. ``interference``, when
+    given, is the flag the caller computed for many pits at once (:func:`interferes`); else it is
+    ``depth > geometric_d_max(b_m)``, cached per b_m (the paper's grids have a few b_m each)."""
     check_pit_parameters(depth_m, b_m)
     check_mu_base(mu_base)
     a_m = float(long_semi_axis(depth_m, mu_base, b_m, kappa_a))
@@ -126,7 +129,7 @@ def make_scenario(
         noise_seed=int(noise_seed),
         difficulty=round(float(scene_difficulty(mu_base, depth_m, b_m)), 6),
         tier=tier,
-        interference=bool(depth_m > geometric_d_max(b_m)),
+        interference=bool(depth_m > geometric_d_max(b_m)) if interference is None else bool(interference),
         interference_printed=bool(depth_m > float(printed_formula_d_max(b_m))),
         traction_feasible=bool(h_max_long >= depth_m * (1.0 - 1e-9)),
     )
@@ -208,10 +211,18 @@ def get_scenario(scenario_id_: str, kappa_a: float = 1.0) -> Scenario:
     )
 
 
-def custom_scenario(mu_base: float, b_m: float, depth_m: float, noise_seed: int = 0, kappa_a: float = 1.0):
-    """A scenario off the paper's grids (validated like the others), set name ``custom``."""
+def custom_scenario(
+    mu_base: float,
+    b_m: float,
+    depth_m: float,
+    noise_seed: int = 0,
+    kappa_a: float = 1.0,
+    interference: bool | None = None,
+):
+    """A scenario off the paper's grids (validated like the others), set name ``custom``;
+    ``interference`` as :func:`make_scenario` takes it."""
     diff = float(scene_difficulty(mu_base, depth_m, b_m)) if depth_m > 0 and b_m > 0 else 0.0
-    return make_scenario("custom", mu_base, b_m, depth_m, noise_seed, tier_of(diff), kappa_a)
+    return make_scenario("custom", mu_base, b_m, depth_m, noise_seed, tier_of(diff), kappa_a, interference)
 
 
 TABLE_COLUMNS = [f.name for f in fields(Scenario)]
