@@ -181,3 +181,20 @@ def test_bench_functions_refuse_runs_without_steps_or_envs():
         for measure in (bench.simulator_throughput, bench.environment_throughput):
             with pytest.raises(ValueError, match="must be positive"):
                 measure(n_envs, steps)
+
+
+def test_a_full_disk_is_named_as_one_with_its_path(monkeypatch, capsys):
+    """Issue 36, 7: "cannot access: No space left on device; check the path and its permissions"."""
+    import errno
+
+    import mudpit.cli as cli
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device", "runs/x/episodes.npz")
+
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    monkeypatch.setattr(parser, "parse_args", lambda argv: type("A", (), {"func": staticmethod(full)})())
+    assert cli.main(["scenarios", "list"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write runs/x/episodes.npz: the disk is full" in err and "permissions" not in err

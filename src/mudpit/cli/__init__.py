@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from pathlib import Path
@@ -68,6 +69,10 @@ def _expected_failure_message(err: BaseException) -> str:
         return f"{err}: this needs an optional dependency; pip install it (README, Install)"
     if isinstance(err, OSError):
         where = f" {err.filename}" if err.filename else ""
+        if err.errno in (errno.ENOSPC, errno.EDQUOT):
+            return (
+                f"cannot write{where}: the disk is full ({err.strerror}); free some space or write elsewhere"
+            )
         return f"cannot access{where}: {err.strerror or err}; check the path and its permissions"
     return str(err)
 

@@ -379,3 +379,28 @@ def test_the_log_counts_of_a_checkpoint_are_cross_checked_against_the_log(tmp_pa
             load_log(path, {**meta, **edit})
     with pytest.raises(checkpoint.CheckpointError, match="holds fewer than the checkpoint's 9 rows"):
         load_log(path, {**meta, "log_rows": 9})
+
+
+def test_a_disk_too_full_for_the_next_checkpoint_is_found_before_the_chunk(
+    tmp_path, monkeypatch, algo, env_params
+):
+    """Issue 36, 7: a training found a full disk only after its chunk had run."""
+    from collections import namedtuple
+
+    import mudpit.experiments.training.train as training
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr("shutil.disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
+    ran = []
+
+    class Programs(training._Programs):
+        def chunk(self, *args):
+            ran.append(1)
+            return super().chunk(*args)
+
+    monkeypatch.setattr(training, "_programs", lambda algo, n: Programs(algo, n))
+    with pytest.raises(
+        ValueError, match=rf"the disk of {tmp_path / 'run'} is full: the next checkpoint needs"
+    ):
+        train(algo, env_params, (0, 1), EPISODES, tmp_path / "run", CHUNK, show_progress=False)
+    assert not ran and not checkpoint.exists(tmp_path / "run")

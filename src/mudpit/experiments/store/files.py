@@ -17,7 +17,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to a temporary file beside ``path`` and rename it into place.
 
     ``mkstemp`` creates its file as 0600; the result gets the mode an ordinary ``open`` would give it
-    (0666 less the umask), so results are as readable as any other file the user writes."""
+    (0666 less the umask), so results are as readable as any other file the user writes. An ``OSError``
+    of the write names ``path`` (a full disk's ``write`` names no file of its own)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -28,10 +29,29 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        if err.filename is None:
+            raise OSError(err.errno, err.strerror, str(path)) from err
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def check_free_space(directory: str | os.PathLike, needed_bytes: int, what: str) -> None:
+    """Refuse (``ValueError`` naming the directory, the space needed and the space free) to start work
+    whose output of ``needed_bytes`` would not fit on the disk of ``directory``: better before a chunk
+    of training than after it."""
+    import shutil
+
+    free = shutil.disk_usage(directory).free
+    if free < needed_bytes:
+        raise ValueError(
+            f"the disk of {directory} is full: {what} needs {needed_bytes / 1e6:.1f} MB and "
+            f"{free / 1e6:.1f} MB are free; free some space or write elsewhere"
+        )
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:

@@ -61,7 +61,12 @@ import numpy as np
 import mudpit
 from mudpit.env.functional import EnvParams
 from mudpit.experiments.store import checkpoint
-from mudpit.experiments.store.files import atomic_write_bytes, remove_stale_temporaries, writable_directory
+from mudpit.experiments.store.files import (
+    atomic_write_bytes,
+    check_free_space,
+    remove_stale_temporaries,
+    writable_directory,
+)
 from mudpit.experiments.store.world import world_description
 from mudpit.experiments.training.overrides import config_overrides
 from mudpit.experiments.training.progress import Curves, TrainingBar, recent_mean
@@ -390,6 +395,19 @@ def _log_count_mismatch(columns: dict[str, np.ndarray], rows: int, meta: dict) -
 # ---- the run --------------------------------------------------------------------------------------------
 
 
+#: Bytes the episode log may grow by in one chunk, allowed for beside its size so far (a chunk of the
+#: paper's budget finishes a few hundred episodes of ~100 bytes).
+LOG_GROWTH_BYTES = 4 << 20
+
+
+def _chunk_output_bytes(ts, log: EpisodeLog) -> int:
+    """What a chunk writes beside the files it replaces (each is written in full before the old one
+    goes): the state's arrays (the msgpack file is their bytes and a little framing) and the log."""
+    state = sum(leaf.nbytes for leaf in jax.tree.leaves(ts))  # no copy off the device
+    logged = sum(v.nbytes for part in log.parts for v in part.values())
+    return int(1.01 * state) + logged + LOG_GROWTH_BYTES
+
+
 @dataclass
 class TrainResult:
     plan: RunPlan
@@ -449,6 +467,7 @@ def train(
                 if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
                     break
                 length = min(run.chunk_iterations, run.iterations - done_iterations)
+                check_free_space(out, _chunk_output_bytes(ts, log), "the next checkpoint")
                 t0 = time.perf_counter()
                 ts, logs = programs.chunk(ts, env_params, length)
                 jax.block_until_ready(ts)
