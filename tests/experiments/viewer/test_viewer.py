@@ -168,6 +168,22 @@ def test_files_that_hold_no_replayable_trajectory_are_refused_in_one_line(record
     assert not page.exists()
 
 
+def test_a_corrupt_file_and_an_episode_log_are_refused_without_advice_to_unpickle(tmp_path, capsys):
+    """Issue 36, 8 and 9: numpy's refusal of a file that is no NumPy file advised loading it "unsafely
+    ... pickle.load()", and an episode log was called a trajectory "written before version 2"."""
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_bytes(b"\x80\x04this is not numpy at all" * 8)
+    log = tmp_path / "episodes.npz"
+    np.savez(log, seed=np.zeros(3, np.int32), episode_return=np.ones(3))
+    page = tmp_path / "page.html"
+    for path, problem in ((garbage, "not a NumPy file of arrays"), (log, "is not a trajectory")):
+        assert main(["view", str(path), "--out", str(page)]) == 2
+        err = capsys.readouterr().err
+        assert problem in err and "pickle" not in err.lower() and len(err.strip().splitlines()) == 1, err
+        assert "version" not in err
+    assert not page.exists()
+
+
 def test_a_video_that_cannot_be_rendered_is_refused_before_the_page_is_written(tmp_path, capsys):
     """The camera, file type, frame rate and size of --video (and the browser it needs) are checked
     before anything is read or written: the trajectory here does not even exist."""

@@ -31,7 +31,7 @@ import numpy as np
 from mudpit.agents.heuristic import RecoveryHeuristic
 from mudpit.agents.policy import RandomPolicy
 from mudpit.env.functional import ZONES, MudPitEnv, machine_points, reset_to, select_state, step_to
-from mudpit.experiments.store.files import atomic_write_bytes, save_figure
+from mudpit.experiments.store.files import atomic_write_bytes, load_error_text, save_figure
 from mudpit.options import ROLLOUT_POLICIES
 from mudpit.terrain.pit import height
 
@@ -182,13 +182,20 @@ def read_trajectory(path) -> tuple[dict[str, np.ndarray], dict]:
             with loaded as z:
                 arrays = {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-        raise ValueError(f"{path} is not a readable trajectory NPZ (truncated or corrupt?): {err}") from None
+        raise ValueError(
+            f"{path} is not a readable trajectory NPZ (truncated or corrupt?): {load_error_text(err)}"
+        ) from None
     if not isinstance(loaded, np.lib.npyio.NpzFile):
         raise ValueError(
             f"{path} holds a single array (an .npy file renamed?), not a trajectory NPZ of named entries; "
             "record one with `mudpit rollout`"
         )
     version = arrays.pop("format_version", None)
+    if version is None and not any(k in arrays for k in TRAJECTORY_KEYS):
+        raise ValueError(
+            f"{path} is not a trajectory (its entries {sorted(arrays)[:6]} are another file's: an episode "
+            "log?); record a trajectory with `mudpit rollout`"
+        )
     if version is None:
         raise ValueError(
             f"{path} has no format version (written before version {TRAJECTORY_FORMAT_VERSION}, without "

@@ -41,6 +41,7 @@ from mudpit.experiments.store.export import (
     read_training_log,
     read_verified,
 )
+from mudpit.experiments.store.files import load_error_text
 from mudpit.experiments.store.world import same_world, world_description
 
 
@@ -309,7 +310,9 @@ def _seeds_from_log(run_dir: Path, n_seeds: int) -> list[int]:
             column = log["seed"]
     # a damaged zip raises BadZipFile, a damaged member ValueError, EOFError or OSError
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
-        raise checkpoint.CheckpointError(f"episode log of {run_dir} is unreadable ({err})") from None
+        raise checkpoint.CheckpointError(
+            f"episode log of {run_dir} is unreadable ({load_error_text(err)})"
+        ) from None
     seeds = list(dict.fromkeys(int(s) for s in column))  # the order `mudpit train --seeds` gave
     if len(seeds) != n_seeds:
         raise checkpoint.CheckpointError(

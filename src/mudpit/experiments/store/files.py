@@ -40,6 +40,14 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
+def load_error_text(err: BaseException) -> str:
+    """Why ``np.load(..., allow_pickle=False)`` refused a file, for a message: numpy's own text for a
+    file that is neither an NPZ nor an NPY advises unpickling it, which this package never does (a
+    pickle runs code), so that case reads "not a NumPy file of arrays" instead."""
+    text = str(err)
+    return "not a NumPy file of arrays (NPZ or NPY)" if "pickle" in text.lower() else text
+
+
 def check_free_space(directory: str | os.PathLike, needed_bytes: int, what: str) -> None:
     """Refuse (``ValueError`` naming the directory, the space needed and the space free) to start work
     whose output of ``needed_bytes`` would not fit on the disk of ``directory``: better before a chunk

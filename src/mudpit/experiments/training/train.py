@@ -64,6 +64,7 @@ from mudpit.experiments.store import checkpoint
 from mudpit.experiments.store.files import (
     atomic_write_bytes,
     check_free_space,
+    load_error_text,
     remove_stale_temporaries,
     writable_directory,
 )
@@ -358,8 +359,8 @@ def load_log(path: Path, meta: dict) -> EpisodeLog:
     # a damaged zip raises BadZipFile, a damaged member ValueError, EOFError or OSError
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise checkpoint.CheckpointError(
-            f"episode log {path} is truncated or corrupt ({err}); restore it from a copy, or delete "
-            f"{path.parent} and train again"
+            f"episode log {path} is truncated or corrupt ({load_error_text(err)}); restore it from a copy, "
+            f"or delete {path.parent} and train again"
         ) from None
     if not columns and rows == 0:  # the log of no episode holds no column
         return EpisodeLog()
