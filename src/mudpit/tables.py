@@ -1,5 +1,7 @@
-"""The paper's Tables 1-3 (the roller's published masses, geometry and hydraulics) and Tables 7-8 (the
-climb heights its TAMPO reached, which the calibration targets).
+"""The paper's Tables 1-3 (the roller's published masses, geometry and hydraulics) and Tables 6-8 with
+Section 4.5 (the climb heights its TAMPO reached, which the calibration targets, and the scores the
+report compares against). Tables 6-8 and Section 4.5 are read from the package's copy of them,
+``mudpit/data/paper/*.csv`` (its README names the table or section of each file).
 
 Data only, in SI units, with no behaviour, so that every layer (the terrain's interference check as well
 as the vehicle model) reads the same numbers. Longitudinal positions are measured from the central
@@ -10,6 +12,8 @@ and rear wheels, exactly as the tables print them. Everything the paper does not
 
 from __future__ import annotations
 
+import csv
+import importlib.resources
 from dataclasses import dataclass
 
 
@@ -100,18 +104,35 @@ WHEELBASE_M = DRUM.cg_longitudinal_m + REAR_WHEEL.cg_longitudinal_m
 
 #: The depth grid of Tables 7-8 (m), shallow to deep.
 DEPTHS = (0.10, 0.20, 0.30, 0.42, 0.50, 0.60, 0.70, 0.82, 0.90, 1.00)
+#: The paper's printed tables of results, shipped as package data (``mudpit/data/paper/``, whose
+#: README names the table or section of each file): the one source of the constants below.
+PAPER_DATA = importlib.resources.files("mudpit") / "data" / "paper"
+
+
+def _paper_rows(name: str) -> list[dict[str, str]]:
+    with (PAPER_DATA / name).open(newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def _climbs() -> dict[tuple[float, float], tuple[float, ...]]:
+    rows = _paper_rows("climb_heights.csv")
+    climbs: dict[tuple[float, float], dict[float, float]] = {}
+    for r in rows:
+        climbs.setdefault((float(r["b_m"]), float(r["mu_base"])), {})[float(r["depth"])] = float(
+            r["climb_height"]
+        )
+    return {key: tuple(by_depth[d] for d in DEPTHS) for key, by_depth in climbs.items()}
+
+
 #: Tables 7 (b_m 1.8 m) and 8 (b_m 3.3 m): TAMPO's peak climb height (m) per (b_m, mu_base), in the
 #: order of DEPTHS. Where it equals the depth the pit was escaped.
-PAPER_CLIMB_M: dict[tuple[float, float], tuple[float, ...]] = {
-    (1.8, 0.37): (0.100, 0.200, 0.300, 0.420, 0.429, 0.336, 0.334, 0.252, 0.279, 0.258),
-    (1.8, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.579, 0.492, 0.478, 0.405, 0.413),
-    (1.8, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.674, 0.614, 0.603, 0.558),
-    (3.3, 0.37): (0.100, 0.200, 0.300, 0.420, 0.500, 0.542, 0.474, 0.443, 0.387, 0.379),
-    (3.3, 0.52): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.668, 0.598, 0.569, 0.518),
-    (3.3, 0.68): (0.100, 0.200, 0.300, 0.420, 0.500, 0.600, 0.700, 0.778, 0.706, 0.665),
-}
+PAPER_CLIMB_M: dict[tuple[float, float], tuple[float, ...]] = _climbs()
 #: Deepest escaped depth (m) of b_m 4.8 m, from the text of Section 4.5.2 (mu 0.52 is not given).
-PAPER_BOUNDARY_B48_M = {(4.8, 0.37): 0.70, (4.8, 0.68): 0.82}
+PAPER_BOUNDARY_B48_M = {
+    (float(r["b_m"]), float(r["mu_base"])): float(r["deepest_escaped_depth"])
+    for r in _paper_rows("boundaries.csv")
+    if float(r["b_m"]) == 4.8
+}
 
 
 def paper_boundaries() -> dict[tuple[float, float], float]:
@@ -138,14 +159,10 @@ class Table6Row:
 
 #: Table 6 per (algorithm, test set).
 PAPER_TABLE6: dict[tuple[str, str], Table6Row] = {
-    ("TAMPO", "interp"): Table6Row(70.83, 1.74, 14.92, 0.59, 428.76),
-    ("SAC", "interp"): Table6Row(61.46, 3.16, 16.77, 0.82, 346.53),
-    ("PPO", "interp"): Table6Row(54.17, 3.55, 18.46, 1.35, 269.27),
-    ("DDPG", "interp"): Table6Row(43.75, 4.32, 21.37, 1.70, 251.82),
-    ("TAMPO", "extrap"): Table6Row(60.00, 1.86, 17.56, 0.59, 389.15),
-    ("SAC", "extrap"): Table6Row(50.00, 2.53, 20.03, 1.74, 290.73),
-    ("PPO", "extrap"): Table6Row(45.55, 2.81, 22.29, 2.21, 215.48),
-    ("DDPG", "extrap"): Table6Row(37.78, 2.90, 23.29, 2.07, 196.92),
+    (r["algorithm"], r["set"]): Table6Row(
+        *(float(r[c]) for c in ("sr_pct", "sr_std", "aet_s", "aet_std", "acr"))
+    )
+    for r in _paper_rows("table6.csv")
 }
 
 
@@ -161,18 +178,12 @@ class TypicalResult:
 #: Section 4.5.1's typical pits (all b_m 3.3 m) per (pit, algorithm). The pits themselves are
 #: ``terrain.scenarios.TYPICAL_SCENARIOS``.
 PAPER_TYPICAL: dict[tuple[str, str], TypicalResult] = {
-    ("easy", "TAMPO"): TypicalResult(True, 17.03, 0.50),
-    ("easy", "DDPG"): TypicalResult(True, 22.89, 0.50),
-    ("easy", "SAC"): TypicalResult(True, None, 0.50),
-    ("easy", "PPO"): TypicalResult(True, None, 0.50),
-    ("medium", "TAMPO"): TypicalResult(True, 18.23, 0.60),
-    ("medium", "SAC"): TypicalResult(True, None, 0.60),
-    ("medium", "PPO"): TypicalResult(False, None, 0.537),
-    ("medium", "DDPG"): TypicalResult(False, None, 0.486),
-    ("hard", "TAMPO"): TypicalResult(False, None, 0.474),
-    ("hard", "SAC"): TypicalResult(False, None, None),
-    ("hard", "PPO"): TypicalResult(False, None, None),
-    ("hard", "DDPG"): TypicalResult(False, None, None),
+    (r["scenario"], r["algorithm"]): TypicalResult(
+        bool(int(r["escaped"])),
+        float(r["escape_time_s"]) if r["escape_time_s"] else None,
+        float(r["peak_climb_height_m"]) if r["peak_climb_height_m"] else None,
+    )
+    for r in _paper_rows("typical_scenarios.csv")
 }
 
 #: Section 4.3 (Fig. 17): S.R. (%) in the hard tercile of the extrapolation set, as the text prints

@@ -2,17 +2,14 @@
 
 import csv
 import json
-from pathlib import Path
 
 import pytest
 
 from mudpit.env.config import EnvConfig
 from mudpit.experiments.calibration import calibrate, fit, knobs, results
-from mudpit.tables import DEPTHS, paper_boundaries
+from mudpit.tables import DEPTHS, PAPER_DATA, paper_boundaries
 from mudpit.terrain.scenarios import get_scenario
 from mudpit.vehicle.params import VehicleParams
-
-PAPER_DATA = Path(__file__).resolve().parents[4] / "shared" / "paper-data"
 
 
 def test_paper_boundaries_are_tables_7_8_and_the_text():
@@ -29,9 +26,9 @@ def test_paper_boundaries_are_tables_7_8_and_the_text():
     assert len(knobs.paper_cells()) == 60 and len(set(knobs.cell_ids())) == 60
 
 
-@pytest.mark.skipif(not (PAPER_DATA / "climb_heights.csv").exists(), reason="paper-data transcription absent")
-def test_embedded_tables_match_the_transcribed_csv():
-    with open(PAPER_DATA / "climb_heights.csv") as f:
+def test_the_cells_are_the_shipped_climb_heights():
+    """The calibration's 60 cells are the rows of the package's copy of Tables 7-8, in its order."""
+    with (PAPER_DATA / "climb_heights.csv").open() as f:
         rows = {
             (float(r["b_m"]), float(r["mu_base"]), float(r["depth"])): float(r["climb_height"])
             for r in csv.DictReader(f)
