@@ -198,3 +198,23 @@ def test_a_full_disk_is_named_as_one_with_its_path(monkeypatch, capsys):
     assert cli.main(["scenarios", "list"]) == 2
     err = capsys.readouterr().err
     assert "cannot write runs/x/episodes.npz: the disk is full" in err and "permissions" not in err
+
+
+def test_sigterm_is_treated_as_ctrl_c(monkeypatch, capsys):
+    """Issue 36, 9: SIGTERM had no handler; it now stops a command as Ctrl-C does, in one line."""
+    import os
+    import signal
+
+    import mudpit.cli as cli
+
+    def killed(args):
+        os.kill(os.getpid(), signal.SIGTERM)
+        raise AssertionError("SIGTERM did not stop the command")
+
+    before = signal.getsignal(signal.SIGTERM)
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    monkeypatch.setattr(parser, "parse_args", lambda argv: type("A", (), {"func": staticmethod(killed)})())
+    assert cli.main(["scenarios", "list"]) == 2
+    assert "interrupted; what was written is complete" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is before  # restored for whatever runs the command

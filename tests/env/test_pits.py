@@ -168,3 +168,11 @@ def test_a_csv_of_many_bad_rows_names_the_first_few_and_counts_the_rest(tmp_path
     lines = message.splitlines()
     assert lines[0].startswith("500 bad value(s) in") and len(lines) == 2 + pits_module.SHOWN_PROBLEMS
     assert lines[-1].startswith(f"... and {500 - pits_module.SHOWN_PROBLEMS} more")
+
+
+def test_the_radial_bound_is_the_one_the_docs_state(tmp_path):
+    """Issue 36, 9: b_m 5.49 was refused as "5.49 > 5.486" while the docs say a_m, b_m <= 5.49 m."""
+    path = tmp_path / "wide.csv"
+    path.write_text("mu_base,b_m,depth,a_m\n0.7,5.49,0.1,5.49\n")
+    assert read_scenarios_csv(path)[0].b_m == 5.49
+    assert "(5.5 > 5.49 m)" in refusal(tmp_path, "mu_base,b_m,depth,a_m\n0.7,5.5,0.1,5.5\n")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import errno
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -86,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     keep_compiled_programs()
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = _interrupt_on_sigterm()
     try:
         return args.func(args)
     except (ValueError, OSError, ImportError, zipfile.BadZipFile, KeyboardInterrupt) as err:
@@ -94,3 +96,20 @@ def main(argv: list[str] | None = None) -> int:
         message = _expected_failure_message(err)
         print(f"mudpit: error: {message}", file=sys.stderr)
         return EXIT_EXPECTED_FAILURE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _interrupt_on_sigterm():
+    """Treat SIGTERM (``kill``, a batch system's end of a job) as Ctrl-C: the command stops where a
+    Ctrl-C stops it, between atomic writes, and says so in one line. Returns the handler it replaced,
+    None where it cannot be set (not the main thread)."""
+    try:
+        return signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # signal only works in the main thread
+        return None

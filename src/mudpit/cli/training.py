@@ -33,13 +33,14 @@ def _cmd_train(args) -> int:
         print(f"building the scenario bank ({len(pit_list)} pits of {source})...", flush=True)
         env_params = env.default_params if pits is None else make_params(pits, config)
         result = training.train(algo, env_params, seeds, args.episodes, args.out, variant=args.variant)
+    rate = result.final_success_rate
+    success = f"{100 * rate:.1f} %" if rate == rate else "no episode finished"  # NaN: none to count
     print(
         f"{args.algo}/{args.variant}: {sum(result.episodes_per_seed):,} episodes "
         f"({', '.join(map(str, result.episodes_per_seed))} per seed), "
         f"{result.env_steps_per_seed:,} env steps per seed, {result.wall_s:.0f} s "
         f"({result.total_wall_s:.0f} s over every sitting); "
-        f"success over the last 500 episodes "
-        f"{100 * result.final_success_rate:.1f} %; log {result.log_path}"
+        f"success over the last 500 episodes {success}; log {result.log_path}"
     )
     return 0
 

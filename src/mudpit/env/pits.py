@@ -72,7 +72,9 @@ def pit_envelope(config: EnvConfig) -> PitEnvelope:
         mu_base_hi=bounds.mu_hi - config.a_perlin,
         depth_max_m=bounds.h_sink_max_m,
         rim_slope_max=bounds.g_c_max,
-        semi_axis_max_m=max(max(s.a_m, s.b_m) for s in paper),
+        # to the centimetre above, as the docs state it (5.49 m, not train's 5.486 m): a user's 5.49 passes,
+        # well inside the observation's margin past the rim and the soil patch (vehicle.soil)
+        semi_axis_max_m=math.ceil(100.0 * max(max(s.a_m, s.b_m) for s in paper) - 1e-9) / 100.0,
     )
 
 
