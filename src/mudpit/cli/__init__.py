@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -70,6 +72,10 @@ def _expected_failure_message(err: BaseException) -> str:
         return f"{err}: this needs an optional dependency; pip install it (README, Install)"
     if isinstance(err, OSError):
         where = f" {err.filename}" if err.filename else ""
+        if err.errno in (errno.ENOSPC, errno.EDQUOT):
+            return (
+                f"cannot write{where}: the disk is full ({err.strerror}); free some space or write elsewhere"
+            )
         return f"cannot access{where}: {err.strerror or err}; check the path and its permissions"
     return str(err)
 
@@ -83,9 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     keep_compiled_programs()
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.argv = list(
-        sys.argv[1:] if argv is None else argv
-    )  # `mudpit tune --jobs` starts its workers with it
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # mudpit tune --jobs restarts itself with it
+    previous = _interrupt_on_sigterm()
     try:
         return args.func(args)
     except (ValueError, OSError, ImportError, zipfile.BadZipFile, KeyboardInterrupt) as err:
@@ -94,3 +99,20 @@ def main(argv: list[str] | None = None) -> int:
         message = _expected_failure_message(err)
         print(f"mudpit: error: {message}", file=sys.stderr)
         return EXIT_EXPECTED_FAILURE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _interrupt_on_sigterm():
+    """Treat SIGTERM (``kill``, a batch system's end of a job) as Ctrl-C: the command stops where a
+    Ctrl-C stops it, between atomic writes, and says so in one line. Returns the handler it replaced,
+    None where it cannot be set (not the main thread)."""
+    try:
+        return signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # signal only works in the main thread
+        return None

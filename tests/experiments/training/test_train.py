@@ -22,6 +22,7 @@ from mudpit.experiments.store import checkpoint
 from mudpit.experiments.training.overrides import parse_overrides
 from mudpit.experiments.training.progress import TENSORBOARD_DIR
 from mudpit.experiments.training.train import (
+    load_log,
     parse_seeds,
     plan,
     run_description,
@@ -158,6 +159,10 @@ def test_bad_inputs_are_refused(env):
     for bad in ("a-b", "3,3", ""):
         with pytest.raises(ValueError, match="--seeds"):
             parse_seeds(bad)
+    assert parse_seeds("2147483647") == (2**31 - 1,)  # the largest seed every store holds
+    for wide in ("2147483648", "0-99999999999", "1,4294967296"):  # refused before a range is built
+        with pytest.raises(ValueError, match=r"--seeds must lie in \[0, 2\^31 - 1"):
+            parse_seeds(wide)
 
 
 def test_a_world_description_that_predates_a_knob_counts_it_at_its_neutral_value():
@@ -260,6 +265,8 @@ with run_directory_lock(sys.argv[1]):
         (["--out", "{file}"], "is an existing file, not a directory"),
         (["--out", "{dir}", "--episodes", "0"], "--episodes must be >= 1"),
         (["--out", "{dir}", "--set", "learning_rate=1e-4"], "unknown --set key 'learning_rate'"),
+        # the episode log's int32 seed column would wrap it (issue 36, 1)
+        (["--out", "{dir}", "--seeds", "99999999999"], "--seeds must lie in [0, 2^31 - 1"),
     ],
 )
 def test_train_refuses_bad_input_before_building_the_scenario_bank(tmp_path, capsys, argv, message):
@@ -356,3 +363,44 @@ def test_without_tensorboardx_training_goes_on_and_says_once_how_to_get_curves(
         )
     assert capsys.readouterr().out.count("pip install 'mudpit[tensorboard]'") == 1
     assert checkpoint.exists(tmp_path / "a") and not (tmp_path / "a" / TENSORBOARD_DIR).exists()
+
+
+def test_the_log_counts_of_a_checkpoint_are_cross_checked_against_the_log(tmp_path):
+    """log_rows and episodes_per_seed must be the log's own counts of the iterations done; the rows of a
+    chunk a kill left beyond the checkpoint (iteration >= iterations) are dropped, not counted."""
+    path = tmp_path / "episodes.npz"
+    seed = np.array([0, 1, 0, 1, 1, 0, 0])
+    iteration = np.array([0, 0, 1, 1, 1, 2, 2])  # the last two: a chunk redone on resume
+    np.savez(path, seed=seed, iteration=iteration, success=np.zeros(7, bool))
+    meta = {"iterations": 2, "log_rows": 5, "episodes_per_seed": [2, 3], "run": {"seeds": [0, 1]}}
+    assert len(load_log(path, meta)) == 5
+    for edit in ({"log_rows": 3}, {"episodes_per_seed": [3, 2]}, {"iterations": 3}, {"log_rows": 7}):
+        with pytest.raises(checkpoint.CheckpointError, match=f"episode log {path} does not match"):
+            load_log(path, {**meta, **edit})
+    with pytest.raises(checkpoint.CheckpointError, match="holds fewer than the checkpoint's 9 rows"):
+        load_log(path, {**meta, "log_rows": 9})
+
+
+def test_a_disk_too_full_for_the_next_checkpoint_is_found_before_the_chunk(
+    tmp_path, monkeypatch, algo, env_params
+):
+    """Issue 36, 7: a training found a full disk only after its chunk had run."""
+    from collections import namedtuple
+
+    import mudpit.experiments.training.train as training
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr("shutil.disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
+    ran = []
+
+    class Programs(training._Programs):
+        def chunk(self, *args):
+            ran.append(1)
+            return super().chunk(*args)
+
+    monkeypatch.setattr(training, "_programs", lambda algo, n: Programs(algo, n))
+    with pytest.raises(
+        ValueError, match=rf"the disk of {tmp_path / 'run'} is full: the next checkpoint needs"
+    ):
+        train(algo, env_params, (0, 1), EPISODES, tmp_path / "run", CHUNK, show_progress=False)
+    assert not ran and not checkpoint.exists(tmp_path / "run")

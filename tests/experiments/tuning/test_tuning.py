@@ -54,7 +54,13 @@ WORKER = textwrap.dedent(
 
 def _spec(space=SPACE):
     return study.StudySpec(
-        "tampo", "full", EPISODES, (100,), FIXED, spaces.space_from_json(space, "tampo", "full", FIXED["algo"]), False
+        "tampo",
+        "full",
+        EPISODES,
+        (100,),
+        FIXED,
+        spaces.space_from_json(space, "tampo", "full", FIXED["algo"]),
+        False,
     )
 
 
@@ -98,7 +104,10 @@ def test_the_validation_pits_are_training_pits_apart_from_the_fitting_ones_and_t
 def test_the_objective_is_the_mean_over_seeds_of_sr_with_aet_as_tie_break():
     result = {
         "env_config": {"t_max": 256, "dt": 0.1},
-        "per_seed": [{"seed": 100, "sr_pct": 50.0, "aet_s": 10.0}, {"seed": 101, "sr_pct": 0.0, "aet_s": None}],
+        "per_seed": [
+            {"seed": 100, "sr_pct": 50.0, "aet_s": 10.0},
+            {"seed": 101, "sr_pct": 0.0, "aet_s": None},
+        ],
     }
     score, per_seed = study.validation_score(result)
     # a seed without an escape counts the whole episode, 25.6 s
@@ -118,12 +127,24 @@ def test_every_space_holds_the_as_printed_setting_and_only_unprinted_fields(algo
     space = spaces.space_of(algorithm)
     printed = spaces.as_printed_params(algorithm, "full", space, {})
     config = default_config(algorithm)
-    assert spaces.config_overrides(algorithm, "full", printed).items() <= {
-        **vars(config),
-        "alpha_0": getattr(config, "alpha_0", None),
-        "alpha_min": getattr(config, "alpha_min", None),
-    }.items()
-    table_values = {"gamma", "actor_lr", "critic_lr", "learning_rate", "gae_lambda", "tau", "clip_eps", "ent_coef"}
+    assert (
+        spaces.config_overrides(algorithm, "full", printed).items()
+        <= {
+            **vars(config),
+            "alpha_0": getattr(config, "alpha_0", None),
+            "alpha_min": getattr(config, "alpha_min", None),
+        }.items()
+    )
+    table_values = {
+        "gamma",
+        "actor_lr",
+        "critic_lr",
+        "learning_rate",
+        "gae_lambda",
+        "tau",
+        "clip_eps",
+        "ent_coef",
+    }
     assert not {p.name for p in space} & table_values
     assert all(p.reason for p in space)
 
@@ -183,7 +204,9 @@ def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_pa
 
     spec = _spec({"critic_lambda": {"low": 0.0, "high": 1.0}, "minibatches": {"choices": [2, 3]}})
     fixed_algo = {k: v for k, v in FIXED["algo"].items() if k != "minibatches"}
-    spec = study.StudySpec(spec.algorithm, spec.variant, EPISODES, (100,), {**FIXED, "algo": fixed_algo}, spec.space)
+    spec = study.StudySpec(
+        spec.algorithm, spec.variant, EPISODES, (100,), {**FIXED, "algo": fixed_algo}, spec.space
+    )
     url = study.default_storage(tmp_path)
     s, _ = study.open_study(spec, url)
     s.enqueue_trial({"critic_lambda": 0.5, "minibatches": 3})  # 8 x 16 samples do not split in 3
@@ -232,6 +255,8 @@ def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):
     assert [w.returncode for w in workers] == [0, 0], outs
     trials = _trials(tmp_path)
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert 3 <= len(complete) <= 4 and len(complete) == len(trials)  # a worker may start one as the other ends
+    assert 3 <= len(complete) <= 4 and len(complete) == len(
+        trials
+    )  # a worker may start one as the other ends
     assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
     assert {t.user_attrs["pid"] for t in complete} == {w.pid for w in workers} or len(complete) >= 3

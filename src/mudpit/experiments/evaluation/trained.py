@@ -41,6 +41,7 @@ from mudpit.experiments.store.export import (
     read_training_log,
     read_verified,
 )
+from mudpit.experiments.store.files import load_error_text
 from mudpit.experiments.store.world import same_world, world_description
 
 
@@ -164,13 +165,16 @@ class RunDirectory(_Described):
         return result["run"]["description"]
 
     def training_log(self) -> dict[str, np.ndarray]:
-        """The per-episode log columns of :data:`~mudpit.experiments.store.export.LOG_COLUMNS`."""
+        """The per-episode log columns of :data:`~mudpit.experiments.store.export.LOG_COLUMNS`: the rows
+        its checkpoint counts, after the log's counts are checked against it (``load_log``)."""
+        from mudpit.experiments.training.train import load_log  # training imports evaluation
+
         path = self.path / "episodes.npz"
-        try:
-            with np.load(path, allow_pickle=False) as log:
-                return {k: log[k] for k in LOG_COLUMNS}
-        except (OSError, ValueError, KeyError) as err:
-            raise ValueError(f"its episode log {path} is unreadable ({err})") from None
+        columns = load_log(path, self.meta).columns()
+        missing = [k for k in LOG_COLUMNS if k not in columns]
+        if missing and columns:
+            raise ValueError(f"its episode log {path} lacks the column(s) {missing}; train it again")
+        return {k: columns.get(k, np.zeros(0)) for k in LOG_COLUMNS}
 
     def identity(self) -> dict:
         """What its evaluations depend on: the checkpoint's identity and progress (its state's SHA-256)."""
@@ -306,7 +310,9 @@ def _seeds_from_log(run_dir: Path, n_seeds: int) -> list[int]:
             column = log["seed"]
     # a damaged zip raises BadZipFile, a damaged member ValueError, EOFError or OSError
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
-        raise checkpoint.CheckpointError(f"episode log of {run_dir} is unreadable ({err})") from None
+        raise checkpoint.CheckpointError(
+            f"episode log of {run_dir} is unreadable ({load_error_text(err)})"
+        ) from None
     seeds = list(dict.fromkeys(int(s) for s in column))  # the order `mudpit train --seeds` gave
     if len(seeds) != n_seeds:
         raise checkpoint.CheckpointError(

@@ -61,7 +61,13 @@ import numpy as np
 import mudpit
 from mudpit.env.functional import EnvParams
 from mudpit.experiments.store import checkpoint
-from mudpit.experiments.store.files import atomic_write_bytes, remove_stale_temporaries, writable_directory
+from mudpit.experiments.store.files import (
+    atomic_write_bytes,
+    check_free_space,
+    load_error_text,
+    remove_stale_temporaries,
+    writable_directory,
+)
 from mudpit.experiments.store.world import world_description
 from mudpit.experiments.training.overrides import config_overrides
 from mudpit.experiments.training.progress import Curves, TrainingBar, recent_mean
@@ -76,23 +82,37 @@ EPISODE_COLUMNS = ("episode_return", "length", "success", "escape_time_s", "r_ta
 LOCK_FILE = ".lock"
 
 
+#: Seeds are refused from here up: the episode log stores them as int32 (``EpisodeLog``), and
+#: ``jax.random.PRNGKey`` takes a uint32, so every store holds [0, 2^31) exactly. Refused, not stored
+#: wide: a wider log column would change the format of every run's log for seeds nobody needs.
+SEED_END = 2**31
+
+
 def parse_seeds(text: str) -> tuple[int, ...]:
     """'0-4' -> (0, 1, 2, 3, 4); '0,3,7' -> (0, 3, 7); '2' -> (2,)."""
-    seeds: list[int] = []
+    bounds: list[tuple[int, int]] = []
     try:
         for part in text.split(","):
             lo, _, hi = part.strip().partition("-")
-            seeds.extend(range(int(lo), int(hi) + 1) if hi else [int(lo)])
+            bounds.append((int(lo), int(hi) if hi else int(lo)))
     except ValueError:
         raise ValueError(f"--seeds must look like 0-4 or 0,3,7, got {text!r}") from None
-    return check_seeds(tuple(seeds), shown=text)
+    if max(hi for _, hi in bounds) >= SEED_END:  # before range(): 0-99999999999 would fill the memory
+        check_seeds((SEED_END,), shown=text)
+    return check_seeds(tuple(s for lo, hi in bounds for s in range(lo, hi + 1)), shown=text)
 
 
 def check_seeds(seeds: tuple[int, ...], shown=None) -> tuple[int, ...]:
-    """``seeds``, refused unless they are distinct and non-negative (``shown``: as the user wrote them)."""
+    """``seeds``, refused unless they are distinct and in [0, :data:`SEED_END`) (``shown``: as the user
+    wrote them)."""
+    shown = seeds if shown is None else shown
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        shown = seeds if shown is None else shown
         raise ValueError(f"--seeds must name distinct non-negative seeds, got {shown!r}")
+    if max(seeds) >= SEED_END:
+        raise ValueError(
+            f"--seeds must lie in [0, 2^31 - 1 = {SEED_END - 1}] (the episode log stores int32), "
+            f"got {shown!r}"
+        )
     return seeds
 
 
@@ -319,14 +339,19 @@ class EpisodeLog:
         atomic_write_bytes(path, buf.getvalue())
 
 
-def load_log(path: Path, rows: int) -> EpisodeLog:
-    """The first ``rows`` rows of a saved log (a kill between the log and the checkpoint leaves extra
-    rows of the chunk that the resumed run will redo)."""
-    if rows == 0:
+def load_log(path: Path, meta: dict) -> EpisodeLog:
+    """The rows of a saved log that the checkpoint ``meta`` counts (its ``log_rows``: a kill between the
+    log and the checkpoint leaves extra rows of the chunk that the resumed run will redo), refused
+    (``CheckpointError``) unless the log agrees with every count ``meta`` gives of it: ``log_rows`` is
+    the number of its rows of the iterations done (``iteration`` below ``iterations``, a prefix: chunks
+    are appended in order), and ``episodes_per_seed`` their count per seed of the run. A checkpoint
+    without some of these fields (older, or a benchmark's) is checked on those it has."""
+    rows = int(meta.get("log_rows", 0))
+    if rows == 0 and not path.exists():  # a chunk that finished no episode may leave none
         return EpisodeLog()
     try:
         with np.load(path, allow_pickle=False) as f:
-            columns = {k: f[k][:rows] for k in f.files}
+            columns = {k: f[k] for k in f.files}
     except FileNotFoundError:
         raise checkpoint.CheckpointError(
             f"episode log {path} is missing; restore it, or delete {path.parent} and train again"
@@ -334,17 +359,54 @@ def load_log(path: Path, rows: int) -> EpisodeLog:
     # a damaged zip raises BadZipFile, a damaged member ValueError, EOFError or OSError
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise checkpoint.CheckpointError(
-            f"episode log {path} is truncated or corrupt ({err}); restore it from a copy, or delete "
-            f"{path.parent} and train again"
+            f"episode log {path} is truncated or corrupt ({load_error_text(err)}); restore it from a copy, "
+            f"or delete {path.parent} and train again"
         ) from None
-    if any(len(v) != rows for v in columns.values()):
+    if not columns and rows == 0:  # the log of no episode holds no column
+        return EpisodeLog()
+    if "seed" not in columns or any(len(v) < rows for v in columns.values()):
         raise checkpoint.CheckpointError(
             f"episode log {path} holds fewer than the checkpoint's {rows} rows; delete {path.parent}"
         )
-    return EpisodeLog(columns)
+    mismatch = _log_count_mismatch(columns, rows, meta)
+    if mismatch:
+        raise checkpoint.CheckpointError(
+            f"episode log {path} does not match its checkpoint ({mismatch}): one of them was altered or "
+            f"replaced; restore both from a copy, or delete {path.parent} and train again"
+        )
+    return EpisodeLog({k: v[:rows] for k, v in columns.items()})
+
+
+def _log_count_mismatch(columns: dict[str, np.ndarray], rows: int, meta: dict) -> str | None:
+    """How the log's own counts differ from those the checkpoint states of it, or None."""
+    if "iteration" in columns and "iterations" in meta:
+        done = int(np.sum(columns["iteration"] < int(meta["iterations"])))
+        in_order = bool(np.all(columns["iteration"][:rows] < int(meta["iterations"])))
+        if done != rows or not in_order:
+            return f"{done} rows of its {meta['iterations']} iterations, log_rows {rows}"
+    counts = meta.get("episodes_per_seed")
+    seeds = (meta.get("run") or {}).get("seeds")
+    if counts is not None and seeds is not None:
+        held = [int(np.sum(columns["seed"][:rows] == seed)) for seed in seeds]
+        if held != list(counts) or sum(held) != rows:
+            return f"episodes per seed {seeds}: {held} in the log, {list(counts)} in the checkpoint"
+    return None
 
 
 # ---- the run --------------------------------------------------------------------------------------------
+
+
+#: Bytes the episode log may grow by in one chunk, allowed for beside its size so far (a chunk of the
+#: paper's budget finishes a few hundred episodes of ~100 bytes).
+LOG_GROWTH_BYTES = 4 << 20
+
+
+def _chunk_output_bytes(ts, log: EpisodeLog) -> int:
+    """What a chunk writes beside the files it replaces (each is written in full before the old one
+    goes): the state's arrays (the msgpack file is their bytes and a little framing) and the log."""
+    state = sum(leaf.nbytes for leaf in jax.tree.leaves(ts))  # no copy off the device
+    logged = sum(v.nbytes for part in log.parts for v in part.values())
+    return int(1.01 * state) + logged + LOG_GROWTH_BYTES
 
 
 @dataclass
@@ -388,7 +450,7 @@ def train(
         if checkpoint.exists(out):
             ts, meta = checkpoint.load(out, ts, identity, description)
             done_iterations = int(meta["iterations"])
-            log = load_log(out / "episodes.npz", int(meta["log_rows"]))
+            log = load_log(out / "episodes.npz", meta)
             # A checkpoint written before the field existed counts its earlier sittings as 0 s.
             earlier_s = float(meta.get("total_wall_s", 0.0))
             commits = list(meta.get("source_commits", []))
@@ -406,6 +468,7 @@ def train(
                 if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
                     break
                 length = min(run.chunk_iterations, run.iterations - done_iterations)
+                check_free_space(out, _chunk_output_bytes(ts, log), "the next checkpoint")
                 t0 = time.perf_counter()
                 ts, logs = programs.chunk(ts, env_params, length)
                 jax.block_until_ready(ts)

@@ -216,14 +216,6 @@ def validation_score(result: dict) -> tuple[float, list[dict]]:
     return sum(scores) / len(scores), per_seed
 
 
-class _Interrupted(KeyboardInterrupt):
-    pass
-
-
-def _raise_interrupt(signum, frame):
-    raise _Interrupted(f"signal {signum}")
-
-
 @dataclass
 class Worker:
     """One process's share of a study: the banks built once, then trial after trial."""
@@ -336,19 +328,14 @@ class Worker:
 
     def run(self) -> int:
         """Trials until the study holds ``trials`` ended ones; returns how many this worker ran."""
-        previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGTERM,)}
+        study, storage = open_study(self.spec, self.storage_url, self.heartbeat_s, self.grace_s)
+        again = recover(study, storage)
+        if again:
+            self.echo(f"trials {again} lost their worker; they run again and resume their training")
         ran = 0
-        try:
-            study, storage = open_study(self.spec, self.storage_url, self.heartbeat_s, self.grace_s)
-            again = recover(study, storage)
-            if again:
-                self.echo(f"trials {again} lost their worker; they run again and resume their training")
-            while sum(ended(t) for t in study.get_trials(deepcopy=False)) < self.trials:
-                study.optimize(self.objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
-                ran += 1
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
+        while sum(ended(t) for t in study.get_trials(deepcopy=False)) < self.trials:
+            study.optimize(self.objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
+            ran += 1
         return ran
 
 
