@@ -267,3 +267,56 @@ def test_short_tampo_run_escapes_more_often_than_random():
     rate = lambda out: float(jnp.mean(jnp.any(out["success"] & out["alive"], axis=1)))  # noqa: E731
     print(f"success: trained {rate(trained):.2f}, random {rate(random):.2f}")
     assert rate(trained) >= rate(random) + 0.5
+
+
+@pytest.mark.parametrize("reading", ["online", "target"])
+def test_eq40_sums_eq30s_online_deltas_by_default_or_eq36s_and_the_critic_keeps_the_target(
+    hard_params, reading
+):
+    """GAE over r + gamma V(s') - V(s) with V(s') the online critic's (Eq. 30, the default) or the Polyak
+    target's (Eq. 36); the critic's lambda-return always over Eq. (36)'s deltas; the logged lag is the
+    mean of the two advantages' difference. Checked against plain Python on a hand-made rollout whose
+    target critic differs from the online one."""
+    from mudpit.agents.tampo import TAMPO
+    from mudpit.agents.training import Transition
+    from mudpit.env.functional import MudPitEnv
+
+    t, n = 5, 2
+    config = TAMPOConfig(num_envs=n, rollout_steps=t, minibatches=1, gae_next_value=reading)
+    assert TAMPOConfig().gae_next_value == "online"
+    algo = TAMPO(config, MudPitEnv(config=hard_params.config))
+    ts = algo.init(jax.random.PRNGKey(0), hard_params)
+    ts = dataclasses.replace(
+        ts, target_critic_params=jax.tree.map(lambda x: 1.1 * x + 0.01, ts.critic_params)
+    )
+    rng = np.random.default_rng(0)
+    obs, next_obs = (jnp.asarray(rng.normal(size=(t, n, 9)), jnp.float32) for _ in range(2))
+    reward = jnp.asarray(rng.normal(size=(t, n)), jnp.float32)
+    done = jnp.zeros((t, n), bool).at[2, 0].set(True)
+    discount = jnp.where(done, 0.0, 1.0)
+    traj = Transition(obs, jnp.zeros((t, n, 2)), reward, discount, done, next_obs, {})
+    zeros = jnp.zeros((t, n))
+    context = {"log_prob": zeros, "d_star": zeros, "eta": zeros, "episode_index": zeros, "steer_mean": zeros}
+    batch, _, logged = algo._batch(ts, traj, context, jax.random.PRNGKey(1))
+
+    value_of = lambda p, x: np.asarray(algo.critic.apply(p, x).mean(-1))  # noqa: E731
+    v, v_next, v_next_tgt = (
+        value_of(ts.critic_params, obs),
+        value_of(ts.critic_params, next_obs),
+        value_of(ts.target_critic_params, next_obs),
+    )
+    r, disc, dn = np.asarray(reward), np.asarray(discount), np.asarray(done)
+    online_deltas, target_deltas = r + 0.99 * disc * v_next - v, r + 0.99 * disc * v_next_tgt - v
+    per_env = lambda deltas, lam: np.stack(  # noqa: E731
+        [_gae_reference(list(deltas[:, e]), list(dn[:, e]), 0.99, lam) for e in range(n)], axis=1
+    )
+    a_online, a_target = per_env(online_deltas, 0.95), per_env(target_deltas, 0.95)
+    expected = a_online if reading == "online" else a_target
+    np.testing.assert_allclose(np.asarray(batch.advantage), expected.reshape(-1), rtol=1e-4, atol=1e-4)
+    critic_target = v + per_env(target_deltas, config.critic_lambda)  # Eqs. (36)-(38) in either reading
+    np.testing.assert_allclose(
+        np.asarray(batch.value_target), critic_target.reshape(-1), rtol=1e-4, atol=1e-4
+    )
+    assert float(logged["advantage_lag"]) == pytest.approx(float(np.mean(a_target - a_online)), rel=1e-3)
+    assert float(logged["target_gap"]) == pytest.approx(float(np.mean(v_next_tgt - v_next)), rel=1e-3)
+    assert abs(float(logged["advantage_lag"])) > 1e-3  # the target differs, so the readings do

@@ -16,6 +16,16 @@ from mudpit.options import ALGORITHMS, TAMPO_VARIANTS
 PAPER_ALGORITHMS = {"tampo": "TAMPO", "sac": "SAC", "ppo": "PPO", "ddpg": "DDPG"}
 
 
+#: Fields a config gained after runs had been stored without them, with the value those runs trained with:
+#: a stored run description that lacks one is read with that value, not with today's default.
+PREDATED_DEFAULTS = {"tampo": {"gae_next_value": "target"}}
+
+
+def stored_config(name: str, config: dict) -> dict:
+    """A stored run's config (a dict) with the fields it predates at the values it was trained with."""
+    return {**PREDATED_DEFAULTS.get(name, {}), **config}
+
+
 def variants() -> tuple[str, ...]:
     """TAMPO's variants: ``full`` and the ablations of Section 4.4."""
     return tuple(TAMPO_VARIANTS)

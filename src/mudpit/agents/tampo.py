@@ -14,8 +14,8 @@ An on-policy actor-critic read top to bottom in one file, PureJaxRL style:
    paper's 10,000-episode budget.
 3. **Critic.** TD errors against the Polyak target critic (Eq. 36) for the critic's loss (Eqs. 37-38);
    every gradient step is followed by the Polyak update tau = 0.005 (Eq. 39). The advantages are GAE
-   (Eq. 40) over TD errors whose ``gae_next_value`` is the target's (Eq. 36, the default) or the online
-   critic's (Eq. 30); see "Which delta Eq. (40) sums" below.
+   (Eq. 40) over the online critic's TD errors (Eq. 30) by default, or the target's (Eq. 36); see
+   "Which delta Eq. (40) sums" below.
 4. **Actor.** The entropy-regularised policy gradient, Eqs. (42)-(43): maximise
    E[log pi(a_t|s_t) A_t + alpha_t H(pi(.|s_t))], alpha_t per sample, with its policy term held inside
    a trust region by default (below).
@@ -39,10 +39,12 @@ used for TD errors and GAE is the ensemble mean.
 
 **Which delta Eq. (40) sums.** Eq. (30) defines GAE's TD error with V^pi at both ends; Eq. (36)
 defines the critic's TD error with the Polyak target V_tgt(s'); Eq. (40) reuses "delta" without saying
-which. ``gae_next_value = "target"`` sums Eq. (36)'s: every advantage then carries the target's lag
-gamma (V_tgt(s') - V(s')), summed over sum_k (gamma lambda)^k (about 12-16 steps), which at tau = 0.005
-is a bias of the size of the signal. ``"online"`` sums Eq. (30)'s, and the target enters the critic's
-loss alone (Eqs. 36-39, tau as printed). Both keep every printed value; docs/design.md §5 measures them.
+which. ``gae_next_value = "online"`` (the default) sums Eq. (30)'s, and the target enters the critic's
+loss alone (Eqs. 36-39, tau as printed). ``"target"`` sums Eq. (36)'s, as TAMPO did up to the
+reproduction on docs/results.md: every advantage then carries the target's lag gamma (V_tgt(s') - V(s')),
+summed over sum_k (gamma lambda)^k (about 12-16 steps), which at tau = 0.005 grows to half the
+advantages' own spread within 1,000 episodes. Both keep every printed value; docs/design.md §5
+measures them side by side and says why the default is Eq. (30)'s.
 The iteration logs what tells them apart: ``target_gap`` (the mean of V_tgt(s') - V(s') over the
 rollout), ``advantage_lag`` (the mean of A_target - A_online) and the advantages' mean and std.
 
@@ -139,8 +141,8 @@ class TAMPOConfig:
     minibatches: int = 8
     max_grad_norm: float = 0.5
     normalize_advantages: bool = False
-    # V(s') in the TD errors GAE sums (Eq. 40): "target" Eq. (36)'s V_tgt, "online" Eq. (30)'s V^pi
-    gae_next_value: str = "target"
+    # V(s') in the TD errors GAE sums (Eq. 40): "online" Eq. (30)'s V^pi, "target" Eq. (36)'s V_tgt
+    gae_next_value: str = "online"
 
     def __post_init__(self):
         check_config_ranges(

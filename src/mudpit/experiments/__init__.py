@@ -8,5 +8,6 @@ Floors, lowest first; a package imports only from its own floor and those below 
 3. ``training``, ``calibration``, ``checks``, ``viewer``: each reads ``store`` and ``evaluation``, none
    the others;
 4. ``report``: reads everything below (the training's ``--set`` overrides, the viewer's replay pages);
+   ``tuning``: the studies of ``mudpit tune``, each trial a training scored by an evaluation;
 5. ``reproduce``: trains the plan (``training``) and writes the report.
 """

@@ -27,7 +27,8 @@ SRC = Path(__file__).resolve().parents[3] / "src"
 FIT = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
 VALIDATION = ("train-mu0.35-b1.0-d0.08",)  # (0 + 0 + 0) mod 8 == 0: a validation pit
 FIXED = {"algo": {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}, "env": {"t_max": 16}}
-SPACE = {"critic_lambda": {"low": 0.0, "high": 1.0}}
+#: Two values of one field: the trials of every test here compile one of two programs, cached on disk.
+SPACE = {"critic_lambda": {"choices": [0.95, 0.9]}}
 #: 16 episodes of T_max 16 = 256 steps = 2 iterations of 128, one per chunk.
 EPISODES = 16
 
@@ -191,7 +192,7 @@ def test_bad_tune_input_is_one_line_and_exit_2(tmp_path, capsys, argv, words):
 def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tmp_path):
     url = study.default_storage(tmp_path)
     study.open_study(_spec(), url)
-    other = _spec({"critic_lambda": {"low": 0.5, "high": 1.0}})
+    other = _spec({"critic_lambda": {"choices": [0.95, 0.5]}})
     with pytest.raises(ValueError, match="other space"):
         study.open_study(other, url)
 
@@ -202,14 +203,14 @@ def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tm
 def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_path):
     from mudpit.terrain.scenarios import get_scenario
 
-    spec = _spec({"critic_lambda": {"low": 0.0, "high": 1.0}, "minibatches": {"choices": [2, 3]}})
-    fixed_algo = {k: v for k, v in FIXED["algo"].items() if k != "minibatches"}
-    spec = study.StudySpec(
-        spec.algorithm, spec.variant, EPISODES, (100,), {**FIXED, "algo": fixed_algo}, spec.space
+    fixed = {**FIXED, "algo": {k: v for k, v in FIXED["algo"].items() if k != "minibatches"}}
+    space = spaces.space_from_json(
+        {**SPACE, "minibatches": {"choices": [8, 3]}}, "tampo", "full", fixed["algo"]
     )
+    spec = study.StudySpec("tampo", "full", EPISODES, (100,), fixed, space, False)
     url = study.default_storage(tmp_path)
     s, _ = study.open_study(spec, url)
-    s.enqueue_trial({"critic_lambda": 0.5, "minibatches": 3})  # 8 x 16 samples do not split in 3
+    s.enqueue_trial({"critic_lambda": 0.9, "minibatches": 3})  # 8 x 16 samples do not split in 3
     pits = (tuple(map(get_scenario, FIT)), tuple(map(get_scenario, VALIDATION)))
     lines = []
     worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=1, echo=lines.append)
@@ -245,7 +246,7 @@ def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tm
     retry = trials[1]
     assert retry.system_attrs["failed_trial"] == 0 and retry.params == trials[0].params
     assert retry.user_attrs["run_dir"] == str(Path("trials") / "0000")  # it resumed the killed training
-    assert len({t.params["critic_lambda"] for t in trials[1:]}) == 2
+    assert trials[2].user_attrs["run_dir"] == str(Path("trials") / "0002")
 
 
 def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from mudpit.agents.registry import make_algorithm
+from mudpit.agents.registry import make_algorithm, stored_config
 from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.evaluate import evaluate, evaluation_config
@@ -128,7 +128,8 @@ class RunDirectory(_Described):
         else:
             seeds, config = _seeds_from_log(run_dir, len(meta.get("episodes_per_seed", []))), {}
         env = MudPitEnv(config=env_params.config)
-        algo = make_algorithm(str(meta.get("algorithm")), env, str(meta.get("variant", "full")), **config)
+        name = str(meta.get("algorithm"))
+        algo = make_algorithm(name, env, str(meta.get("variant", "full")), **stored_config(name, config))
         shapes = jax.eval_shape(algo.init, jax.random.PRNGKey(0), env_params)
         devices = int(meta.get("devices", 1))  # a run split over devices saved (devices, seeds/device, ...)
         lead = (devices, len(seeds) // devices) if devices > 1 else (len(seeds),)
@@ -231,7 +232,8 @@ class Export(_Described):
         if "log_sha256" in payload:
             read_verified(path, payload, LOG_FILE, "log")  # the whole export is vouched for, or refused
         env = MudPitEnv(config=env_params.config)
-        algo = make_algorithm(payload["algorithm"], env, payload["variant"], **description["config"])
+        config = stored_config(payload["algorithm"], description["config"])
+        algo = make_algorithm(payload["algorithm"], env, payload["variant"], **config)
         obs = jnp.zeros(env.observation_space(env_params).shape, jnp.float32)
         template = jax.eval_shape(algo.actor.init, jax.random.PRNGKey(0), obs)
         seeds = list(payload["seeds"])

@@ -8,7 +8,7 @@ import math
 import types
 import typing
 
-from mudpit.agents.registry import default_config
+from mudpit.agents.registry import default_config, stored_config
 from mudpit.env.config import EnvConfig
 
 #: The prefixes that say which config a ``--set`` key belongs to when a name is in both.
@@ -95,8 +95,10 @@ def _parse_value(text: str, declared, what: str):
 def config_overrides(algorithm: str, variant: str, config: dict, env: dict) -> dict[str, object]:
     """The ``--set`` items (key as ``--set`` takes it: value) that turn ``mudpit train``'s defaults for
     ``algorithm``/``variant`` into the algorithm config ``config`` and the env config ``env`` (dicts, as
-    a run description stores them). A field a stored config predates counts at its default."""
+    a run description stores them). A field a stored config predates counts at the value such runs
+    trained with (:data:`~mudpit.agents.registry.PREDATED_DEFAULTS`), else at its default."""
     scopes = _settable_fields(algorithm, variant)
+    config = stored_config(algorithm, config)
     defaults = {"algo": dataclasses.asdict(default_config(algorithm, variant)), "env": EnvConfig().to_dict()}
     overrides = {}
     for scope, values in (("algo", config), ("env", env)):

@@ -256,8 +256,8 @@ def space_from_json(data: dict, algorithm: str, variant: str, fixed: dict, where
             space.append(
                 Param(
                     name,
-                    low=None if choices else float(spec["low"]),
-                    high=None if choices else float(spec["high"]),
+                    low=None if choices is not None else float(spec["low"]),
+                    high=None if choices is not None else float(spec["high"]),
                     log=bool(spec.get("log", False)),
                     integer=bool(spec.get("int", False)),
                     choices=choices,

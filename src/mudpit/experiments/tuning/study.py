@@ -38,6 +38,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -98,13 +99,15 @@ def _storage(url: str, heartbeat_s: int, grace_s: int):
     # SQLite under several processes: wait for a lock instead of failing at once.
     engine = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else None
     try:
-        return optuna.storages.RDBStorage(
-            url,
-            engine_kwargs=engine,
-            heartbeat_interval=heartbeat_s,
-            grace_period=grace_s,
-            failed_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=None),
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: since 2.8
+            return optuna.storages.RDBStorage(
+                url,
+                engine_kwargs=engine,
+                heartbeat_interval=heartbeat_s,
+                grace_period=grace_s,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(),
+            )
     except Exception as err:  # SQLAlchemy's errors for a bad URL, a missing driver, an unreachable server
         first = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ValueError(f"cannot open the study storage {url}: {first}; check --storage or --out") from None
@@ -177,12 +180,11 @@ def recover(study, storage) -> list[int]:
     machine is gone, and trials stopped by an interrupt that no later trial repeats. Returns their
     numbers. (Dead workers elsewhere are Optuna's heartbeat's to find.)"""
     import optuna
-    from optuna.storages import RetryFailedTrialCallback
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
     from optuna.trial import TrialState
 
     trials = study.get_trials(deepcopy=False)
-    retried = {RetryFailedTrialCallback.retried_trial_number(t) for t in trials}
-    retried |= {n for t in trials for n in RetryFailedTrialCallback.retry_history(t)}
+    retried = {n for t in trials for n in t.system_attrs.get("retry_history", [])}
     again = []
     for t in trials:
         if t.state == TrialState.RUNNING and _alive_here(t) is False:
@@ -190,17 +192,18 @@ def recover(study, storage) -> list[int]:
             again.append(t)
         elif t.state == TrialState.FAIL and t.user_attrs.get(INTERRUPTED) and t.number not in retried:
             again.append(t)
-    for t in again:
-        RetryFailedTrialCallback()(study, storage.get_trial(t._trial_id))
-    optuna.storages.fail_stale_trials(study)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        for t in again:
+            RetryHeartbeatStaleTrialCallback()(study, storage.get_trial(t._trial_id))
+        optuna.storages.fail_stale_trials(study)
     return [t.number for t in again]
 
 
 def run_dir_of(out, trial) -> Path:
     """``DIR/trials/NNNN``: a trial run again keeps the first attempt's directory, so it resumes."""
-    from optuna.storages import RetryFailedTrialCallback
-
-    first = RetryFailedTrialCallback.retried_trial_number(trial)
+    (frozen,) = [t for t in trial.study.get_trials(deepcopy=False) if t.number == trial.number]
+    first = frozen.system_attrs.get("failed_trial")  # the retry callback's record of the original
     return Path(out) / "trials" / f"{trial.number if first is None else first:04d}"
 
 
@@ -269,47 +272,9 @@ class Worker:
     def objective(self, trial) -> float:
         import optuna
 
-        from mudpit.experiments.training.train import plan, train
-
         t0 = time.perf_counter()
-        trial.set_user_attr("host", socket.gethostname())
-        trial.set_user_attr("pid", os.getpid())
-        trial.set_user_attr("commit", self.commit)
-        trial.set_user_attr("seeds", list(self.spec.seeds))
-        trial.set_user_attr(INTERRUPTED, False)
-        run_dir = run_dir_of(self.out, trial)
-        trial.set_user_attr("run_dir", str(run_dir.relative_to(self.out)))
         try:
-            params = {p.name: p.suggest(trial) for p in self.spec.space}
-            trial.set_user_attr("overrides", config_overrides(self.spec.algorithm, self.spec.variant, params))
-            algo = self._algorithm(params)
-            run = plan(
-                algo,
-                self.fit_params,
-                self.spec.seeds,
-                self.spec.episodes,
-                self.chunk_iterations,
-                self.spec.variant,
-            )
-            self.echo(f"trial {trial.number}: {params} -> {run_dir}")
-            common = dict(
-                variant=self.spec.variant,
-                chunk_iterations=self.chunk_iterations,
-                show_progress=False,
-                tensorboard=False,
-            )
-            if self.spec.prune and run.chunks > 1:
-                half = run.chunks // 2
-                train(algo, self.fit_params, self.spec.seeds, self.spec.episodes, run_dir,
-                      stop_after_chunks=half, **common)  # fmt: skip
-                score, _ = self._score(trial, run_dir)
-                trial.report(score, half * run.chunk_iterations)
-                if trial.should_prune():
-                    trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
-                    self.echo(f"trial {trial.number}: pruned at half its budget, score {score:.2f}")
-                    raise optuna.TrialPruned()
-            result = train(algo, self.fit_params, self.spec.seeds, self.spec.episodes, run_dir, **common)
-            score, per_seed = self._score(trial, run_dir)
+            score = self._trial(trial)
         except KeyboardInterrupt:
             trial.set_user_attr(INTERRUPTED, True)
             raise
@@ -317,13 +282,63 @@ class Worker:
             raise
         except Exception as err:
             trial.set_user_attr("error", f"{type(err).__name__}: {err}".splitlines()[0][:500])
-            trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
             self.echo(f"trial {trial.number}: failed: {trial.user_attrs['error']}")
             raise
+        finally:
+            trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
+        self.echo(f"trial {trial.number}: score {score:.2f} ({time.perf_counter() - t0:.0f} s)")
+        return score
+
+    def _trial(self, trial) -> float:
+        """Train and score one trial (module docstring), recording what it was in its attributes."""
+        import optuna
+
+        from mudpit.experiments.training.train import plan, train
+
+        for key, value in (("host", socket.gethostname()), ("pid", os.getpid()), ("commit", self.commit)):
+            trial.set_user_attr(key, value)
+        trial.set_user_attr("seeds", list(self.spec.seeds))
+        trial.set_user_attr(INTERRUPTED, False)
+        run_dir = run_dir_of(self.out, trial)
+        trial.set_user_attr("run_dir", str(run_dir.relative_to(self.out)))
+        params = {p.name: p.suggest(trial) for p in self.spec.space}
+        trial.set_user_attr("overrides", config_overrides(self.spec.algorithm, self.spec.variant, params))
+        algo = self._algorithm(params)
+        run = plan(
+            algo,
+            self.fit_params,
+            self.spec.seeds,
+            self.spec.episodes,
+            self.chunk_iterations,
+            self.spec.variant,
+        )
+        self.echo(f"trial {trial.number}: {params} -> {run_dir}")
+        common = dict(
+            variant=self.spec.variant,
+            chunk_iterations=self.chunk_iterations,
+            show_progress=False,
+            tensorboard=False,
+        )
+        if self.spec.prune and run.chunks > 1:
+            half = run.chunks // 2
+            train(
+                algo,
+                self.fit_params,
+                self.spec.seeds,
+                self.spec.episodes,
+                run_dir,
+                stop_after_chunks=half,
+                **common,
+            )
+            score, _ = self._score(trial, run_dir)
+            trial.report(score, half * run.chunk_iterations)
+            if trial.should_prune():
+                self.echo(f"trial {trial.number}: pruned at half its budget, score {score:.2f}")
+                raise optuna.TrialPruned()
+        result = train(algo, self.fit_params, self.spec.seeds, self.spec.episodes, run_dir, **common)
+        score, per_seed = self._score(trial, run_dir)
         trial.set_user_attr("validation", per_seed)
         trial.set_user_attr("training_success", round(result.final_success_rate, 4))
-        trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
-        self.echo(f"trial {trial.number}: score {score:.2f} ({time.perf_counter() - t0:.0f} s)")
         return score
 
     def run(self) -> int:
