@@ -10,7 +10,12 @@ LAYERS = {"tables": 0, "options": 0, "text": 0, "terrain": 1, "vehicle": 2, "env
 LAYERS |= {"experiments": 5, "cli": 6, "__main__": 7}
 #: The floors inside experiments/ (its __init__ docstring): a package reads its own and those below.
 FLOORS = {"store": 1, "evaluation": 2, "training": 3, "calibration": 3, "checks": 3, "viewer": 3}
-FLOORS |= {"report": 4, "tuning": 4, "reproduce": 5, "rollout": 5}  # rollout: the old path, an alias of evaluation's
+FLOORS |= {
+    "report": 4,
+    "tuning": 4,
+    "reproduce": 5,
+    "rollout": 5,
+}  # rollout: the old path, an alias of evaluation's
 
 
 def _imports(path: Path):

@@ -341,8 +341,8 @@ def plan_status(plan: Plan, out_dir, window: int = 500) -> list[dict]:
     (``out_dir/estimate.json``, when there is one) and each seed's training S.R. over its last
     ``window`` episodes, in %. Reads checkpoints and logs only (a run of another training is refused
     as :func:`training_status` refuses it); nothing is trained."""
+    from mudpit.experiments.store.episodes import load_log
     from mudpit.experiments.training.progress import recent_means
-    from mudpit.experiments.training.train import load_log
     from mudpit.experiments.training.train import plan as run_plan
 
     out_dir = Path(out_dir)

@@ -19,10 +19,10 @@ from mudpit.cli import main
 from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.store import checkpoint
+from mudpit.experiments.store.episodes import load_log
 from mudpit.experiments.training.overrides import parse_overrides
 from mudpit.experiments.training.progress import TENSORBOARD_DIR
 from mudpit.experiments.training.train import (
-    load_log,
     parse_seeds,
     plan,
     run_description,

@@ -31,6 +31,7 @@ from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.evaluate import evaluate, evaluation_config
 from mudpit.experiments.evaluation.statistics import BOOTSTRAP_REPS
 from mudpit.experiments.store import checkpoint
+from mudpit.experiments.store.episodes import load_log
 from mudpit.experiments.store.export import (
     ACTOR_FILE,
     DESCRIPTION_FILE,
@@ -168,7 +169,6 @@ class RunDirectory(_Described):
     def training_log(self) -> dict[str, np.ndarray]:
         """The per-episode log columns of :data:`~mudpit.experiments.store.export.LOG_COLUMNS`: the rows
         its checkpoint counts, after the log's counts are checked against it (``load_log``)."""
-        from mudpit.experiments.training.train import load_log  # training imports evaluation
 
         path = self.path / "episodes.npz"
         columns = load_log(path, self.meta).columns()

@@ -15,7 +15,7 @@ checkpoint in force. Every number the JSON holds is trusted by a reader (the exp
 rows of the log, the report counts ``episodes_per_seed``), so the JSON is hashed: reading it refuses
 one edited by hand (``metadata_sha256`` differs; :func:`write_metadata` re-seals a deliberate edit), and
 the readers of the episode log cross-check its counts against the log itself
-(:func:`mudpit.experiments.training.train.load_log`). Loading refuses (``CheckpointError``, saying
+(:func:`mudpit.experiments.store.episodes.load_log`). Loading refuses (``CheckpointError``, saying
 which check failed and what to do) a missing or unreadable JSON, a state file whose size or hash
 differs (truncated or corrupt), a run of another algorithm, package version or config (naming the
 fields of the run description that differ), and a state whose leaf paths, shapes or dtypes differ

@@ -27,7 +27,8 @@ from mudpit.agents.registry import make_algorithm
 from mudpit.agents.training import env_loop_init, env_loop_step
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.store import checkpoint
-from mudpit.experiments.training.train import CHUNK_STEPS, EpisodeLog, RunPlan, _programs, step_budget
+from mudpit.experiments.store.episodes import EpisodeLog
+from mudpit.experiments.training.train import CHUNK_STEPS, RunPlan, _programs, step_budget
 
 
 def _timed(fn, *args, repeats: int):

@@ -19,6 +19,7 @@ from flax import serialization
 from mudpit.experiments.evaluation.evaluate import env_params_for
 from mudpit.experiments.evaluation.trained import Export, RunDirectory, read_trained
 from mudpit.experiments.store import checkpoint
+from mudpit.experiments.store.episodes import load_log
 from mudpit.experiments.store.export import (
     ACTOR_FILE,
     DESCRIPTION_FILE,
@@ -32,7 +33,7 @@ from mudpit.experiments.store.export import (
 from mudpit.experiments.store.files import atomic_write_bytes, atomic_write_text
 from mudpit.experiments.store.world import default_world, same_world
 from mudpit.experiments.training.overrides import config_overrides
-from mudpit.experiments.training.train import load_log, scenario_records
+from mudpit.experiments.training.train import scenario_records
 from mudpit.terrain.scenarios import scenario_set
 
 

@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # train imports this module
-    from mudpit.experiments.training.train import EpisodeLog, RunPlan
+    from mudpit.experiments.store.episodes import EpisodeLog
+    from mudpit.experiments.training.train import RunPlan
 
 #: TensorBoard event files of a run, one folder per seed, under its directory.
 TENSORBOARD_DIR = "tensorboard"
