@@ -224,3 +224,25 @@ def test_the_status_reads_what_is_done_beside_the_estimate(killed_and_rerun, tmp
                       "iterations": 0, "budget_iterations": 24, "wall_s": None, "predicted_s": 12.5,
                       "success_pct": []}  # fmt: skip
     assert reproduce.status_line(second).startswith("second: new, 0/24 iterations, wall - (estimate 12 s)")
+
+
+def test_a_studys_estimate_scales_the_plans_measured_training_to_its_trials():
+    """20 trials of 1,000 episodes on 2 seeds from a 5-seed, 10,000-episode measurement: a tenth of the
+    iterations, 2/5 of the time per iteration, one compile per trial; ablations and probes have none."""
+    plan = reproduce.full_plan()
+    rows = [
+        {
+            "name": t.name,
+            "seeds": len(t.seeds),
+            "remaining_iterations": 320,
+            "iteration_s": 1.0,
+            "compile_s": 50.0,
+        }
+        for t in plan.trainings
+    ]
+    studies = reproduce.study_estimates(plan, rows)
+    assert [s["algorithm"] for s in studies] == ["tampo", "sac", "ppo", "ddpg"]
+    assert studies[0]["trial_s"] == pytest.approx(32 * 1.0 * 2 / 5 + 50.0)
+    assert studies[0]["predicted_s"] == pytest.approx(20 * studies[0]["trial_s"])
+    tuned, missing = reproduce.tuned_plan(plan)
+    assert missing == sorted({"tampo", "sac", "ppo", "ddpg"}) and tuned.trainings == plan.trainings

@@ -16,11 +16,16 @@ def _cmd_train(args) -> int:
     from mudpit.env.pits import read_scenarios_csv
     from mudpit.experiments.training import train as training
     from mudpit.experiments.training.overrides import parse_overrides
+    from mudpit.experiments.training.presets import apply_preset, read_preset
 
     # Every input is checked, and the directory locked, before the scenario bank is built (about a
     # minute for the training set).
     seeds = training.parse_seeds(args.seeds)
     algo_overrides, env_overrides = parse_overrides(args.overrides, args.algo, args.variant)
+    if args.preset:
+        algo_overrides, env_overrides = apply_preset(
+            read_preset(args.preset, args.algo), algo_overrides, env_overrides
+        )
     config = EnvConfig(**env_overrides)
     training.step_budget(args.episodes, config.t_max)
     env = MudPitEnv("train", config=config)
@@ -66,6 +71,12 @@ def _cmd_reproduce(args) -> int:
     )
     if args.estimate:
         reproduce.estimate_plan(plan, out)
+        tuned, missing = reproduce.tuned_plan(plan)
+        if missing:
+            print(f"the tuned plan: no tuned preset ships yet for {', '.join(missing)} (docs/tuning.md); "
+                  "until then it is the plan above")  # fmt: skip
+        if tuned.trainings != plan.trainings:
+            reproduce.estimate_plan(tuned)
         return 0
     if args.status:
         for row in reproduce.plan_status(plan, out):
@@ -114,6 +125,10 @@ def add_train(sub) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="override a field of the algorithm's config or of EnvConfig, e.g. actor_lr=1e-4 (repeatable)",
+    )
+    train.add_argument(
+        "--preset",
+        help="overrides kept under a name (tuned: a study's best trial, docs/tuning.md) or a preset file",
     )
     train.set_defaults(func=_cmd_train)
 

@@ -39,6 +39,7 @@ import dataclasses
 import functools
 import importlib.util
 import json
+import math
 import os
 import shlex
 from dataclasses import dataclass
@@ -57,6 +58,8 @@ PAPER_EPISODES = 10_000
 #: the trust region's clip_eps (our 0.2 between them) are trained either side; the defaults are the
 #: plan's own ``tampo`` run.
 SENSITIVITY = (("alpha_0", 0.05), ("alpha_0", 0.8), ("clip_eps", 0.1), ("clip_eps", 0.3))
+#: One study of ``mudpit tune`` (docs/tuning.md): trials, each of this budget on this many seeds.
+STUDY_TRIALS, STUDY_EPISODES, STUDY_SEEDS = 20, 1000, 2
 #: The quick plan's budget: 300 x T_max = 76,800 environment steps per seed, enough for the
 #: off-policy learners to pass their 5,000 random warm-up transitions and learn for ~70,000 more.
 QUICK_EPISODES = 300
@@ -313,10 +316,54 @@ def estimate_plan(plan: Plan, out_dir=None, *, iterations: int = 2, echo=print) 
         echo(_estimate_line(rows[-1]))
     total = sum(r["predicted_s"] for r in rows)
     echo(f"estimate: {_hours(total)} of training for the {plan.name!r} plan on this machine, plus the report")
-    result = {"plan": plan.name, "trainings": rows, "predicted_s": round(total, 1)}
+    studies = study_estimates(plan, rows)
+    for study in studies:
+        echo(_study_line(study))
+    result = {"plan": plan.name, "trainings": rows, "predicted_s": round(total, 1), "studies": studies}
     if out_dir is not None:
         atomic_write_text(Path(out_dir) / "estimate.json", json.dumps(result, indent=1))
     return result
+
+
+def study_estimates(plan: Plan, rows: list[dict]) -> list[dict]:
+    """The predicted wall time of one study (:data:`STUDY_TRIALS` trials of :data:`STUDY_EPISODES`
+    episodes on :data:`STUDY_SEEDS` seeds) per algorithm whose as-printed training the plan measured:
+    its per-iteration time scaled to the study's seeds (they are vmapped on one core, so the time grows
+    with their count), the trial's share of the iterations, and one compile per trial. No trial pruned
+    and the validation evaluations left out: about what ``mudpit tune`` takes on one worker."""
+    out = []
+    for t, r in zip(plan.trainings, rows, strict=True):
+        if not t.is_command_line or t.variant != "full" or t.config or r.get("remaining_iterations", 0) == 0:
+            continue
+        iterations = math.ceil(r["remaining_iterations"] * STUDY_EPISODES / t.episodes)
+        trial_s = iterations * r["iteration_s"] * STUDY_SEEDS / r["seeds"] + r["compile_s"]
+        out.append({"algorithm": t.algo, "trials": STUDY_TRIALS, "trial_s": round(trial_s, 1),
+                    "predicted_s": round(STUDY_TRIALS * trial_s, 1)})  # fmt: skip
+    return out
+
+
+def _study_line(s: dict) -> str:
+    return (
+        f"a study of {s['algorithm']} (mudpit tune --algo {s['algorithm']} --trials {s['trials']} --episodes "
+        f"{STUDY_EPISODES}, {STUDY_SEEDS} seeds): {s['trial_s']:,.0f} s a trial, {_hours(s['predicted_s'])} "
+        "on one worker"
+    )
+
+
+def tuned_plan(plan: Plan) -> tuple[Plan, list[str]]:
+    """``plan`` with each training of an algorithm that ships a ``tuned`` preset (docs/tuning.md) trained
+    with it (its own overrides on top), and the algorithms that ship none."""
+    from mudpit.experiments.training.presets import read_preset, shipped_presets
+
+    trainings, missing = [], []
+    for t in plan.trainings:
+        if "tuned" not in shipped_presets(t.algo):
+            missing.append(t.algo)
+            trainings.append(t)
+            continue
+        preset = read_preset("tuned", t.algo)["overrides"]
+        trainings.append(dataclasses.replace(t, config=tuple({**preset, **dict(t.config)}.items())))
+    return Plan(f"{plan.name}-tuned", tuple(trainings)), sorted(set(missing))
 
 
 def _hours(seconds: float) -> str:

@@ -13,6 +13,7 @@ import warnings
 from pathlib import Path
 
 from mudpit.experiments.store.files import atomic_write_text, save_figure
+from mudpit.experiments.training.presets import preset_record
 from mudpit.experiments.tuning.study import StudySpec, ended, open_study
 
 
@@ -129,16 +130,15 @@ def write_summary(spec: StudySpec, storage_url: str, out) -> list[Path]:
         atomic_write_text(out / "summary.md", _markdown(s)),
     ]
     if s["best"] is not None:
-        preset = {
-            "algorithm": spec.algorithm,
-            "variant": spec.variant,
-            "overrides": {**spec.fixed["algo"], **s["best"]["overrides"]},
-            "env_overrides": spec.fixed["env"],
-            "study": s["study"],
-            "trial": s["best"]["number"],
-            "validation_score": s["best"]["score"],
-            "commit": s["commit"],
-        }
+        preset = preset_record(
+            spec.algorithm,
+            {**spec.fixed["algo"], **s["best"]["overrides"]},
+            spec.fixed["env"],
+            study=s["study"],
+            trial=s["best"]["number"],
+            validation_score=s["best"]["score"],
+            commit=s["commit"],
+        )
         written.append(atomic_write_text(out / "preset.json", json.dumps(preset, indent=1) + "\n"))
         written.append(_plot(spec, storage_url, out / "trials.png"))
     return written
