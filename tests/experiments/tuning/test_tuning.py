@@ -203,14 +203,16 @@ def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tm
 def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_path):
     from mudpit.terrain.scenarios import get_scenario
 
-    fixed = {**FIXED, "algo": {k: v for k, v in FIXED["algo"].items() if k != "minibatches"}}
+    # one value head cannot give Eq. (35) its sigma_V: the config refuses it; five is TAMPO's own, and the
+    # trial at five compiles the program the other tests here compile
+    fixed = FIXED
     space = spaces.space_from_json(
-        {**SPACE, "minibatches": {"choices": [8, 3]}}, "tampo", "full", fixed["algo"]
+        {**SPACE, "num_value_heads": {"choices": [5, 1]}}, "tampo", "full", fixed["algo"]
     )
     spec = study.StudySpec("tampo", "full", EPISODES, (100,), fixed, space, False)
     url = study.default_storage(tmp_path)
     s, _ = study.open_study(spec, url)
-    s.enqueue_trial({"critic_lambda": 0.9, "minibatches": 3})  # 8 x 16 samples do not split in 3
+    s.enqueue_trial({"critic_lambda": 0.9, "num_value_heads": 1})
     pits = (tuple(map(get_scenario, FIT)), tuple(map(get_scenario, VALIDATION)))
     lines = []
     worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=1, echo=lines.append)
@@ -219,8 +221,22 @@ def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_pa
     assert first.state == optuna.trial.TrialState.COMPLETE and first.user_attrs["as_printed"]
     assert first.user_attrs["validated_on"] == list(VALIDATION)  # scored on the validation pits only
     assert failed.state == optuna.trial.TrialState.FAIL
-    assert "not divisible by minibatches = 3" in failed.user_attrs["error"]
+    assert "sigma_V needs an ensemble" in failed.user_attrs["error"]
     assert any("trial 1: failed" in line for line in lines)
+    # the summary names both, and its preset is the completed trial's, as mudpit train --preset reads it
+    from mudpit.experiments.training.presets import read_preset
+    from mudpit.experiments.tuning.summary import write_summary
+
+    write_summary(spec, url, tmp_path)
+    table = (tmp_path / "summary.md").read_text()
+    assert "complete (as printed)" in table and "sigma_V needs an ensemble" in table
+    preset = read_preset(str(tmp_path / "preset.json"), "tampo")
+    assert preset["trial"] == 0 and preset["overrides"] == {
+        **fixed["algo"],
+        "critic_lambda": 0.95,
+        "minibatches": 8,
+    }
+    assert (tmp_path / "trials.png").stat().st_size > 0
 
 
 def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tmp_path):
