@@ -218,3 +218,13 @@ def test_sigterm_is_treated_as_ctrl_c(monkeypatch, capsys):
     assert cli.main(["scenarios", "list"]) == 2
     assert "interrupted; what was written is complete" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGTERM) is before  # restored for whatever runs the command
+
+
+def test_a_failed_command_removes_the_out_folders_it_created_and_keeps_what_was_there(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper" / "run"
+    assert main(["train", "--algo", "tampo", "--seeds", "x", "--out", str(out)]) == 2
+    assert "--seeds" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "kept").mkdir()
+    assert main(["train", "--algo", "tampo", "--seeds", "x", "--out", str(tmp_path / "kept" / "run")]) == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["kept"] and list((tmp_path / "kept").iterdir()) == []

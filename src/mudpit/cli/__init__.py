@@ -91,17 +91,41 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # mudpit tune --jobs restarts itself with it
     previous = _interrupt_on_sigterm()
+    created = _missing_out_folders(getattr(args, "out", None))
     try:
         return args.func(args)
     except (ValueError, OSError, ImportError, zipfile.BadZipFile, KeyboardInterrupt) as err:
         if os.environ.get("MUDPIT_DEBUG", "") not in ("", "0"):
             raise
+        _remove_if_empty(created)
         message = _expected_failure_message(err)
         print(f"mudpit: error: {message}", file=sys.stderr)
         return EXIT_EXPECTED_FAILURE
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _missing_out_folders(out) -> list[Path]:
+    """The folders of ``--out`` that do not exist yet (``--out`` first, then its missing parents): a
+    command that fails removes those it created and left empty."""
+    if not isinstance(out, str | os.PathLike):
+        return []
+    missing, path = [], Path(out).absolute()
+    while not path.exists() and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+def _remove_if_empty(folders: list[Path]) -> None:
+    for folder in folders:  # deepest first
+        if not folder.is_dir():  # never made (or --out names a file)
+            continue
+        try:
+            folder.rmdir()
+        except OSError:  # something was written into it
+            return
 
 
 def _raise_interrupt(signum, frame):

@@ -254,3 +254,28 @@ def test_evaluate_without_run_evaluates_the_shipped_policy(tmp_path, capsys):
         export_files.SHIPPED_POLICY
     )
     assert res["episodes"][0]["success"]
+
+
+def test_an_export_is_refused_while_a_training_writes_the_run_and_readers_share_the_lock(
+    tiny_run_dir, tmp_path
+):
+    import fcntl
+    import os
+
+    from mudpit.experiments.training.train import LOCK_FILE, run_directory_lock, run_reading_lock
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run_dir, run)
+    fd = os.open(run / LOCK_FILE, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a trainer's lock, as run_directory_lock takes it
+        os.pwrite(fd, b"4242\n", 0)
+        with pytest.raises(ValueError, match=r"a training \(PID 4242\) is writing"):
+            export_policy(run, None, tmp_path / "out")
+        assert not (tmp_path / "out").exists()
+    finally:
+        os.close(fd)
+    with run_reading_lock(run), run_reading_lock(run):  # two readers at once
+        with pytest.raises(ValueError, match="is training in"):
+            with run_directory_lock(run):
+                pass

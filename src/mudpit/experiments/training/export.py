@@ -5,6 +5,7 @@ The files and their checks are :mod:`mudpit.experiments.store.export`'s.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import io
@@ -33,7 +34,7 @@ from mudpit.experiments.store.export import (
 from mudpit.experiments.store.files import atomic_write_bytes, atomic_write_text
 from mudpit.experiments.store.world import default_world, same_world
 from mudpit.experiments.training.overrides import config_overrides
-from mudpit.experiments.training.train import scenario_records
+from mudpit.experiments.training.train import run_reading_lock, scenario_records
 from mudpit.terrain.scenarios import scenario_set
 
 
@@ -54,6 +55,13 @@ def export_policy(parts, seeds, out, *, command: str | None = None, commit: str 
     pass it). ``commit`` defaults to the git commit(s) the run's checkpoint records it was trained at,
     else (a checkpoint that predates the record) that of the source tree this package runs from."""
     dirs = [Path(parts)] if isinstance(parts, str | Path) else [Path(d) for d in parts]
+    with contextlib.ExitStack() as locks:
+        for d in dirs:
+            locks.enter_context(run_reading_lock(d))  # no training writes a part while it is read
+        return _export(dirs, seeds, out, command, commit)
+
+
+def _export(dirs: list[Path], seeds, out, command: str | None, commit: str | None) -> Path:
     read = [_Part.read(d, given_command=command) for d in dirs]
     _check_one_training(read)
     held = [s for part in read for s in part.seeds]

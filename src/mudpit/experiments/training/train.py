@@ -236,6 +236,34 @@ def run_directory_lock(out):
         os.close(fd)  # closing the descriptor releases the lock
 
 
+@contextlib.contextmanager
+def run_reading_lock(run_dir):
+    """Hold a shared lock of ``run_dir``'s ``.lock`` while the block reads the run (an export), so that
+    no training writes it meanwhile; refused at once (``ValueError``) while one does. Readers share the
+    lock; a directory without a lock file (an export, a copy, a read-only folder) is read unlocked."""
+    path = Path(run_dir) / LOCK_FILE
+    try:
+        import fcntl
+
+        fd = os.open(path, os.O_RDONLY)
+    except (ImportError, FileNotFoundError, PermissionError):
+        yield
+        return
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            who = f" (PID {holder})" if holder.isdigit() else ""
+            raise ValueError(
+                f"a training{who} is writing {run_dir}; read it when that training has finished or been "
+                "stopped (the same command resumes it)"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
 # ---- the compiled programs ------------------------------------------------------------------------------
 
 
