@@ -76,6 +76,10 @@ def summary(spec: StudySpec, storage_url: str) -> dict:
     }
 
 
+def _settings_text(params: dict) -> str:
+    return ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in params.items())
+
+
 def _markdown(s: dict) -> str:
     ident = s["identity"] or {}
     lines = [
@@ -95,10 +99,8 @@ def _markdown(s: dict) -> str:
         sr = ", ".join(f"{v['sr_pct']:.1f}" for v in r["validation"] or [])
         note = " (as printed)" if r["as_printed"] else ""
         error = f" error: {r['error']}" if r["error"] else ""
-        wall = r["wall_s"] or ""
-        lines.append(
-            f"| {r['number']} | {r['state']}{note} | {score} | {sr} | {wall} | {r['params']}{error} |"
-        )
+        wall, settings = r["wall_s"] or "", _settings_text(r["params"])
+        lines.append(f"| {r['number']} | {r['state']}{note} | {score} | {sr} | {wall} | {settings}{error} |")
     if s["importances"]:
         lines += [
             "",
