@@ -21,7 +21,11 @@ def split(result: dict) -> tuple[float, float, int]:
     escaped = {e["scenario"] for e in straight["episodes"] if e["success"]}
     inside = [e["success"] for e in result["episodes"] if e["scenario"] in escaped]
     beyond = [e["success"] for e in result["episodes"] if e["scenario"] not in escaped]
-    return 100 * sum(inside) / len(inside), 100 * sum(beyond) / len(beyond), len(beyond) // len(result["seeds"])
+    return (
+        100 * sum(inside) / len(inside),
+        100 * sum(beyond) / len(beyond),
+        len(beyond) // len(result["seeds"]),
+    )
 
 
 def main() -> None:
