@@ -359,11 +359,7 @@ def run_workers(argv: list[str], jobs: int, echo=print) -> int:
     shown one CPU core; returns the worst exit status. Ctrl-C and SIGTERM reach every worker."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
     command = [sys.executable, "-m", "mudpit.cli", *argv, "--jobs", "1"]
-    procs = []
-    for k in range(jobs):
-        procs.append(subprocess.Popen(command, env=env))
-        if k + 1 < jobs:
-            time.sleep(2.0)  # the first opens (and creates) the study alone
+    procs = [subprocess.Popen(command, env=env) for _ in range(jobs)]
     try:
         return max(p.wait() for p in procs)
     except KeyboardInterrupt:
