@@ -242,13 +242,14 @@ EASY = (
     "train-mu0.65-b5.0-d0.08",
     "train-mu0.70-b5.0-d0.16",
 )
-#: The policy first escapes all four at iteration 4 (seed 0, checked on this CPU); 12 leaves a margin.
-LEARN_ITERATIONS = 12
+#: The policy first escapes all four at iteration 4 (seed 0, checked on this CPU; it escapes all four at
+#: iterations 4, 5 and 6 too): the default run trains 6, two iterations beyond; the slow run 12.
+LEARN_ITERATIONS, LEARN_ITERATIONS_SLOW = 6, 12
 
 
-def test_short_tampo_run_escapes_more_often_than_random():
-    """A dozen iterations (~12k steps) on four easy pits, fixed seed: TAMPO's deterministic policy
-    escapes clearly more often than the uniform random policy on the same pits."""
+def _trained_against_random(iterations, repeats):
+    """(trained, random) success rates on the four easy pits after ``iterations`` of TAMPO (seed 0), each
+    pit evaluated ``repeats`` times with one key."""
     from mudpit.agents.policy import RandomPolicy
     from mudpit.agents.tampo import TAMPO
     from mudpit.env.functional import MudPitEnv
@@ -258,15 +259,30 @@ def test_short_tampo_run_escapes_more_often_than_random():
     params = env.default_params
     algo = TAMPO(TAMPOConfig(num_envs=32, rollout_steps=32, minibatches=4), env)
     ts = algo.init(jax.random.PRNGKey(0), params)
-    for _ in range(LEARN_ITERATIONS):
+    for _ in range(iterations):
         ts, _ = algo.iteration(ts, params)
-    scenarios = jnp.tile(jnp.arange(len(EASY)), 4)
+    scenarios = jnp.tile(jnp.arange(len(EASY)), repeats)
     key = jax.random.PRNGKey(7)
     trained = run_episodes(params, algo.policy, algo.policy_params(ts), key, scenarios)
     random = run_episodes(params, RandomPolicy(), (), key, scenarios)
     rate = lambda out: float(jnp.mean(jnp.any(out["success"] & out["alive"], axis=1)))  # noqa: E731
     print(f"success: trained {rate(trained):.2f}, random {rate(random):.2f}")
-    assert rate(trained) >= rate(random) + 0.5
+    return rate(trained), rate(random)
+
+
+def test_short_tampo_run_escapes_more_often_than_random():
+    """Six iterations (~6k steps) on four easy pits, fixed seed: TAMPO's deterministic policy escapes
+    clearly more often than the uniform random policy on the same pits, one episode per pit (the
+    trained policy and the settled start are deterministic, so repeats of a pit repeat its outcome)."""
+    trained, random = _trained_against_random(LEARN_ITERATIONS, repeats=1)
+    assert trained >= random + 0.5
+
+
+@pytest.mark.slow  # ~3.5 min on one core: twice the iterations and four episodes per pit
+def test_longer_tampo_run_escapes_more_often_than_random():
+    """The check above with a dozen iterations (~12k steps) and four episodes per pit."""
+    trained, random = _trained_against_random(LEARN_ITERATIONS_SLOW, repeats=4)
+    assert trained >= random + 0.5
 
 
 @pytest.mark.parametrize("reading", ["online", "target"])
