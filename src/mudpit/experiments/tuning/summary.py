@@ -14,7 +14,7 @@ from pathlib import Path
 
 from mudpit.experiments.store.files import atomic_write_text, save_figure
 from mudpit.experiments.training.presets import preset_record
-from mudpit.experiments.tuning.study import StudySpec, ended, open_study
+from mudpit.experiments.tuning.study import INTERRUPTED, StudySpec, ended, open_study
 
 
 def _row(t) -> dict:
@@ -31,6 +31,7 @@ def _row(t) -> dict:
         "error": t.user_attrs.get("error"),
         "commit": t.user_attrs.get("commit"),
         "retry_of": t.system_attrs.get("failed_trial"),
+        "interrupted": bool(t.user_attrs.get(INTERRUPTED)),
     }
 
 
@@ -98,6 +99,8 @@ def _markdown(s: dict) -> str:
         score = "" if r["score"] is None else f"{r['score']:.2f}"
         sr = ", ".join(f"{v['sr_pct']:.1f}" for v in r["validation"] or [])
         note = " (as printed)" if r["as_printed"] else ""
+        note += " (interrupted: runs again)" if r["interrupted"] and r["state"] == "fail" else ""
+        note += f" (retry of {r['retry_of']})" if r["retry_of"] is not None else ""
         error = f" error: {r['error']}" if r["error"] else ""
         wall, settings = r["wall_s"] or "", _settings_text(r["params"])
         lines.append(f"| {r['number']} | {r['state']}{note} | {score} | {sr} | {wall} | {settings}{error} |")
