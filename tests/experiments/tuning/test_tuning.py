@@ -1,8 +1,9 @@
 """`mudpit tune`: the validation pits, the search spaces, and a study that survives kills, shares its
 storage between workers and records a failing trial without stopping.
 
-The studies here are tiny (two training pits and one validation pit, T_max 16, 8 envs x 16 steps, one
-seed, a space of one float), so that their trials compile one small program each."""
+The studies here are tiny: one validation pit and tests/experiments/tinyrun.py's run (its two training
+pits, T_max 16, 8 envs x 16 steps, two seeds, 4 iterations in chunks of 2), so that a trial at
+critic_lambda 0.95 trains with the very program the shared tiny run compiled (JAX's disk cache)."""
 
 import json
 import os
@@ -17,6 +18,7 @@ import pytest
 
 from mudpit.cli import main
 from mudpit.terrain.scenarios import S_BM, S_D, S_MU, scenario_set
+from tests.experiments.tinyrun import RUN_CHUNK, RUN_EPISODES, RUN_T_MAX, SMALL, TRAIN_SCENARIOS
 
 optuna = pytest.importorskip("optuna")
 
@@ -24,13 +26,13 @@ from mudpit.experiments.tuning import spaces, study  # noqa: E402
 from mudpit.experiments.tuning.validation import split_training_set  # noqa: E402
 
 SRC = Path(__file__).resolve().parents[3] / "src"
-FIT = ("train-mu0.70-b5.0-d0.08", "train-mu0.65-b4.5-d0.16")
+FIT = TRAIN_SCENARIOS
 VALIDATION = ("train-mu0.35-b1.0-d0.08",)  # (0 + 0 + 0) mod 8 == 0: a validation pit
-FIXED = {"algo": {"num_envs": 8, "rollout_steps": 16, "minibatches": 2}, "env": {"t_max": 16}}
+FIXED = {"algo": SMALL, "env": {"t_max": RUN_T_MAX}}
 #: Two values of one field: the trials of every test here compile one of two programs, cached on disk.
 SPACE = {"critic_lambda": {"choices": [0.95, 0.9]}}
-#: 16 episodes of T_max 16 = 256 steps = 2 iterations of 128, one per chunk.
-EPISODES = 16
+#: tinyrun's budget: 32 episodes of T_max 16 = 512 steps = 4 iterations of 128, in 2 chunks.
+EPISODES, CHUNK, SEEDS = RUN_EPISODES, RUN_CHUNK, (100, 101)
 
 #: A worker of the tiny study, as a script: argv is (out, trials[, heartbeat seconds]).
 WORKER = textwrap.dedent(
@@ -44,10 +46,10 @@ WORKER = textwrap.dedent(
     beat = int(sys.argv[3]) if len(sys.argv) > 3 else study.HEARTBEAT_S
     fixed = {FIXED!r}
     space = spaces.space_from_json({SPACE!r}, "tampo", "full", fixed["algo"])
-    spec = study.StudySpec("tampo", "full", {EPISODES}, (100,), fixed, space, prune=False)
+    spec = study.StudySpec("tampo", "full", {EPISODES}, {SEEDS!r}, fixed, space, prune=False)
     pits = (tuple(map(get_scenario, {FIT!r})), tuple(map(get_scenario, {VALIDATION!r})))
     worker = study.Worker(spec, out, study.default_storage(out), trials, beat, 2 * beat, pits=pits,
-                          chunk_iterations=1)
+                          chunk_iterations={CHUNK})
     print("ran", worker.run(), flush=True)
     """
 )
@@ -58,7 +60,7 @@ def _spec(space=SPACE):
         "tampo",
         "full",
         EPISODES,
-        (100,),
+        SEEDS,
         FIXED,
         spaces.space_from_json(space, "tampo", "full", FIXED["algo"]),
         False,
@@ -209,13 +211,13 @@ def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_pa
     space = spaces.space_from_json(
         {**SPACE, "num_value_heads": {"choices": [5, 1]}}, "tampo", "full", fixed["algo"]
     )
-    spec = study.StudySpec("tampo", "full", EPISODES, (100,), fixed, space, False)
+    spec = study.StudySpec("tampo", "full", EPISODES, SEEDS, fixed, space, False)
     url = study.default_storage(tmp_path)
     s, _ = study.open_study(spec, url)
     s.enqueue_trial({"critic_lambda": 0.9, "num_value_heads": 1})
     pits = (tuple(map(get_scenario, FIT)), tuple(map(get_scenario, VALIDATION)))
     lines = []
-    worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=1, echo=lines.append)
+    worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=CHUNK, echo=lines.append)
     assert worker.run() == 2
     first, failed = _trials(tmp_path)
     assert first.state == optuna.trial.TrialState.COMPLETE and first.user_attrs["as_printed"]
@@ -231,11 +233,8 @@ def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_pa
     table = (tmp_path / "summary.md").read_text()
     assert "complete (as printed)" in table and "sigma_V needs an ensemble" in table
     preset = read_preset(str(tmp_path / "preset.json"), "tampo")
-    assert preset["trial"] == 0 and preset["overrides"] == {
-        **fixed["algo"],
-        "critic_lambda": 0.95,
-        "minibatches": 8,
-    }
+    assert preset["trial"] == 0
+    assert preset["overrides"] == {**fixed["algo"], "critic_lambda": 0.95, "num_value_heads": 5}
     assert (tmp_path / "trials.png").stat().st_size > 0
 
 
@@ -248,7 +247,7 @@ def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tm
     assert checkpoint.exists(), proc.communicate()[0]
     os.kill(proc.pid, signal.SIGKILL)  # after the first of the trial's two chunks
     proc.wait()
-    assert json.loads(checkpoint.read_text())["iterations"] == 1
+    assert json.loads(checkpoint.read_text())["iterations"] == CHUNK
     (running,) = _trials(tmp_path)
     assert running.state == optuna.trial.TrialState.RUNNING
 
