@@ -271,8 +271,7 @@ def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):
     assert [w.returncode for w in workers] == [0, 0], outs
     trials = _trials(tmp_path)
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert 3 <= len(complete) <= 4 and len(complete) == len(
-        trials
-    )  # a worker may start one as the other ends
+    # a worker counts the other's running trial, so they stop together (a race at the very end may add one)
+    assert 3 <= len(complete) <= 4 and len(complete) == len(trials)
     assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
-    assert {t.user_attrs["pid"] for t in complete} == {w.pid for w in workers} or len(complete) >= 3
+    assert {t.user_attrs["pid"] for t in complete} <= {w.pid for w in workers}

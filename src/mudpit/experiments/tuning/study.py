@@ -196,7 +196,6 @@ def recover(study, storage) -> list[int]:
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         for t in again:
             RetryHeartbeatStaleTrialCallback()(study, storage.get_trial(t._trial_id))
-        optuna.storages.fail_stale_trials(study)
     return [t.number for t in again]
 
 
@@ -348,10 +347,23 @@ class Worker:
         if again:
             self.echo(f"trials {again} lost their worker; they run again and resume their training")
         ran = 0
-        while sum(ended(t) for t in study.get_trials(deepcopy=False)) < self.trials:
+        while self._under_way(study) < self.trials:
             study.optimize(self.objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
             ran += 1
         return ran
+
+    @staticmethod
+    def _under_way(study) -> int:
+        """Trials ended or running. Another worker's running trial counts, so that workers stop together
+        at ``trials``; one whose heartbeat has stopped is failed and queued again first (it would
+        otherwise count for ever)."""
+        import optuna
+        from optuna.trial import TrialState
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
+        return sum(ended(t) or t.state == TrialState.RUNNING for t in study.get_trials(deepcopy=False))
 
 
 def run_workers(argv: list[str], jobs: int, echo=print) -> int:
