@@ -51,10 +51,9 @@ def importances(study) -> dict[str, float] | None:
         }
 
 
-def summary(spec: StudySpec, storage_url: str) -> dict:
+def summary(spec: StudySpec, study) -> dict:
     from optuna.trial import TrialState
 
-    study, _ = open_study(spec, storage_url)
     trials = study.get_trials(deepcopy=False)
     rows = [_row(t) for t in trials]
     complete = [t for t in trials if t.state == TrialState.COMPLETE]
@@ -112,13 +111,12 @@ def _markdown(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plot(spec: StudySpec, storage_url: str, path: Path) -> Path:
+def _plot(spec: StudySpec, study, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import optuna
 
-    study, _ = open_study(spec, storage_url)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the matplotlib plots are marked experimental
         ax = optuna.visualization.matplotlib.plot_optimization_history(study)
@@ -129,7 +127,8 @@ def _plot(spec: StudySpec, storage_url: str, path: Path) -> Path:
 
 def write_summary(spec: StudySpec, storage_url: str, out) -> list[Path]:
     out = Path(out)
-    s = summary(spec, storage_url)
+    study, _ = open_study(spec, storage_url)  # refused unless it is the study of this command
+    s = summary(spec, study)
     written = [
         atomic_write_text(out / "summary.json", json.dumps(s, indent=1, default=str) + "\n"),
         atomic_write_text(out / "summary.md", _markdown(s)),
@@ -145,5 +144,5 @@ def write_summary(spec: StudySpec, storage_url: str, out) -> list[Path]:
             commit=s["commit"],
         )
         written.append(atomic_write_text(out / "preset.json", json.dumps(preset, indent=1) + "\n"))
-        written.append(_plot(spec, storage_url, out / "trials.png"))
+        written.append(_plot(spec, study, out / "trials.png"))
     return written
