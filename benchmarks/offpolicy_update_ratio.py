@@ -25,7 +25,8 @@ from mudpit.agents.policy import RandomPolicy
 from mudpit.agents.registry import make_algorithm
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.rollout import run_episodes
-from mudpit.experiments.training.train import parse_seeds, train
+from mudpit.experiments.training.budget import parse_seeds
+from mudpit.experiments.training.train import train
 from mudpit.terrain.scenarios import scenario_set
 
 

@@ -23,15 +23,14 @@ def main() -> None:
     results = {
         "straight climb": evaluate(
             params, ScriptedManoeuvre(), dict(FAMILY)["straight-1.0"], [0], batched_params=False, reps=0
-        ),  # fmt: skip
+        ),
         "recovery heuristic": evaluate(params, RecoveryHeuristic(), (), [0], batched_params=False, reps=0),
         "ceiling (no planner)": evaluate_ceiling(params, None, reps=0),
     }
     for name, res in results.items():
         score, per_seed = validation_score(res)
-        print(
-            f"{name}: S.R. {per_seed[0]['sr_pct']:.2f} %, A.E.T. {per_seed[0]['aet_s']:.2f} s, score {score:.2f}"
-        )
+        sr, aet = per_seed[0]["sr_pct"], per_seed[0]["aet_s"]
+        print(f"{name}: S.R. {sr:.2f} %, A.E.T. {aet:.2f} s, score {score:.2f}")
 
 
 if __name__ == "__main__":

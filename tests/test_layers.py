@@ -1,7 +1,9 @@
 """The layer rule of docs/design.md §1: no import runs from a lower floor to a higher one, between the
-package's layers and between the packages of experiments/; and the old import paths users may hold."""
+package's layers and between the packages of experiments/; no two modules import each other, directly or
+through others; and the old import paths users may hold."""
 
 import ast
+import graphlib
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "mudpit"
@@ -40,6 +42,35 @@ def test_no_module_imports_a_higher_floor():
                 if FLOORS[there[1]] >= FLOORS[here[1]]:
                     upward.append(f"{'/'.join(here)} -> {'.'.join(there)}")
     assert not upward
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(SRC.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Each module of the package and the modules it imports: every import statement counts, those under
+    ``TYPE_CHECKING`` and inside functions too; ``from a.b import c`` names the module ``a.b.c`` where it
+    is one, else ``a.b``."""
+    paths = {_module_name(p): p for p in SRC.rglob("*.py")}
+
+    def module_of(name: str) -> str:
+        while name not in paths:
+            name = name.rpartition(".")[0]
+        return name
+
+    graph = {}
+    for name, path in paths.items():
+        graph[name] = {module_of(".".join(["mudpit", *there])) for there in _imports(path)} - {name}
+    return graph
+
+
+def test_no_two_modules_import_each_other():
+    try:
+        graphlib.TopologicalSorter(_import_graph()).prepare()
+    except graphlib.CycleError as err:
+        raise AssertionError(f"an import cycle: {' -> '.join(err.args[1])}") from None
 
 
 def test_the_paths_the_readme_and_the_manual_show_still_import():

@@ -135,7 +135,7 @@ def _cmd_evaluate(args) -> int:
     from mudpit.experiments.evaluation.trained import Export, evaluate_trained, read_trained
     from mudpit.experiments.store import checkpoint
     from mudpit.experiments.store.export import DESCRIPTION_FILE, SHIPPED_POLICY
-    from mudpit.experiments.training.train import parse_seeds
+    from mudpit.experiments.training.budget import parse_seeds
 
     if args.run is not None and args.policy is not None:
         raise ValueError("give --run (a trained policy) or --policy (a reference controller), not both")

@@ -15,19 +15,20 @@ def _cmd_train(args) -> int:
     from mudpit.env.functional import MudPitEnv, make_params
     from mudpit.env.pits import read_scenarios_csv
     from mudpit.experiments.training import train as training
+    from mudpit.experiments.training.budget import parse_seeds, step_budget
     from mudpit.experiments.training.overrides import parse_overrides
     from mudpit.experiments.training.presets import apply_preset, read_preset
 
     # Every input is checked, and the directory locked, before the scenario bank is built (about a
     # minute for the training set).
-    seeds = training.parse_seeds(args.seeds)
+    seeds = parse_seeds(args.seeds)
     algo_overrides, env_overrides = parse_overrides(args.overrides, args.algo, args.variant)
     if args.preset:
         algo_overrides, env_overrides = apply_preset(
             read_preset(args.preset, args.algo), algo_overrides, env_overrides
         )
     config = EnvConfig(**env_overrides)
-    training.step_budget(args.episodes, config.t_max)
+    step_budget(args.episodes, config.t_max)
     env = MudPitEnv("train", config=config)
     algo = make_algorithm(args.algo, env, args.variant, **algo_overrides)
     pits = None
@@ -95,8 +96,8 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_export(args) -> int:
+    from mudpit.experiments.training.budget import parse_seeds
     from mudpit.experiments.training.export import export_policy
-    from mudpit.experiments.training.train import parse_seeds
 
     seeds = None if args.seeds == "all" else parse_seeds(args.seeds)
     out = export_policy(args.run, seeds, args.out, command=args.train_command, commit=args.commit)

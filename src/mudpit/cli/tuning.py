@@ -14,8 +14,8 @@ def _cmd_tune(args) -> int:
     from mudpit.experiments.store.files import writable_directory
 
     out = writable_directory(args.out, "study directory (--out)")  # before JAX loads
+    from mudpit.experiments.training.budget import check_episodes, parse_seeds
     from mudpit.experiments.training.overrides import parse_overrides
-    from mudpit.experiments.training.train import check_episodes, parse_seeds
     from mudpit.experiments.tuning import spaces, study
 
     seeds = parse_seeds(args.seeds)

@@ -88,7 +88,7 @@ class Training:
     chunk_iterations: int | None = None  # None = train's ~65,536 steps per chunk
 
     def __post_init__(self):
-        from mudpit.experiments.training.train import check_episodes, check_seeds
+        from mudpit.experiments.training.budget import check_episodes, check_seeds
 
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise ReproduceError(f"training name {self.name!r} must be a plain directory name")
@@ -208,7 +208,8 @@ def _algorithm_and_world(t: Training):
 def training_status(t: Training, run_dir: Path) -> str:
     """``"new"``, ``"unfinished"`` or ``"done"``; a directory holding another run raises
     :class:`ReproduceError` naming it. Only an existing checkpoint needs the training's world built."""
-    from mudpit.experiments.training.train import plan, run_description
+    from mudpit.experiments.training.budget import plan
+    from mudpit.experiments.training.train import run_description
 
     if not checkpoint.exists(run_dir):
         return "new"
@@ -281,7 +282,7 @@ def estimate_training(t: Training, done_iterations: int = 0, iterations: int = 2
     (:func:`mudpit.experiments.training.bench.measure_training`), scaled to its remaining iterations,
     one log-and-checkpoint write per chunk and a compile per chunk length."""
     from mudpit.experiments.training.bench import measure_training
-    from mudpit.experiments.training.train import plan
+    from mudpit.experiments.training.budget import plan
 
     algo, env_params = _algorithm_and_world(t)
     run = plan(algo, env_params, t.seeds, t.episodes, t.chunk_iterations, t.variant)
@@ -389,8 +390,8 @@ def plan_status(plan: Plan, out_dir, window: int = 500) -> list[dict]:
     ``window`` episodes, in %. Reads checkpoints and logs only (a run of another training is refused
     as :func:`training_status` refuses it); nothing is trained."""
     from mudpit.experiments.store.episodes import load_log
+    from mudpit.experiments.training.budget import plan as run_plan
     from mudpit.experiments.training.progress import recent_means
-    from mudpit.experiments.training.train import plan as run_plan
 
     out_dir = Path(out_dir)
     predicted = {}

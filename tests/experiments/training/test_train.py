@@ -20,16 +20,10 @@ from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.store import checkpoint
 from mudpit.experiments.store.episodes import load_log
+from mudpit.experiments.training.budget import parse_seeds, plan, step_budget
 from mudpit.experiments.training.overrides import parse_overrides
 from mudpit.experiments.training.progress import TENSORBOARD_DIR
-from mudpit.experiments.training.train import (
-    parse_seeds,
-    plan,
-    run_description,
-    run_directory_lock,
-    step_budget,
-    train,
-)
+from mudpit.experiments.training.train import run_description, run_directory_lock, train
 from tests.experiments.tinyrun import RUN_CHUNK as CHUNK
 from tests.experiments.tinyrun import RUN_EPISODES as EPISODES
 from tests.experiments.tinyrun import RUN_T_MAX as T_MAX

@@ -11,7 +11,7 @@ On the training set (768 scenarios) with the algorithm's default config and one 
 
 Network time is iteration minus simulation (actor forward passes during the rollout, critic
 evaluations, gradient steps). Wall time per 1,000 episodes is that of the budget's 1,000 x T_max
-steps (:func:`mudpit.experiments.training.train.step_budget`).
+steps (:func:`mudpit.experiments.training.budget.step_budget`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ from mudpit.agents.training import env_loop_init, env_loop_step
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.store import checkpoint
 from mudpit.experiments.store.episodes import EpisodeLog
-from mudpit.experiments.training.train import CHUNK_STEPS, RunPlan, _programs, step_budget
+from mudpit.experiments.training.budget import CHUNK_STEPS, RunPlan, step_budget
+from mudpit.experiments.training.train import _programs
 
 
 def _timed(fn, *args, repeats: int):

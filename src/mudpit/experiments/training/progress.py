@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # train imports this module
+if TYPE_CHECKING:
     from mudpit.experiments.store.episodes import EpisodeLog
-    from mudpit.experiments.training.train import RunPlan
+    from mudpit.experiments.training.budget import RunPlan
 
 #: TensorBoard event files of a run, one folder per seed, under its directory.
 TENSORBOARD_DIR = "tensorboard"

@@ -292,7 +292,8 @@ class Worker:
         """Train and score one trial (module docstring), recording what it was in its attributes."""
         import optuna
 
-        from mudpit.experiments.training.train import plan, train
+        from mudpit.experiments.training.budget import plan
+        from mudpit.experiments.training.train import train
 
         for key, value in (("host", socket.gethostname()), ("pid", os.getpid()), ("commit", self.commit)):
             trial.set_user_attr(key, value)
