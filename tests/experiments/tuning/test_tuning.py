@@ -199,6 +199,31 @@ def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tm
         study.open_study(other, url)
 
 
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage")
+def test_a_resumed_worker_and_a_second_worker_draw_other_settings(tmp_path, monkeypatch):
+    """Each ask is seeded as Worker.run seeds it (the study's trial count, the worker's index): a worker
+    that resumes a study, or a second worker beside it, does not draw the first worker's settings again
+    (one fixed seed made a resumed SAC study repeat its random start)."""
+    space = {"critic_lambda": {"low": 0.0, "high": 1.0}, "epochs": {"low": 1, "high": 10}}
+    spec = _spec(space)
+    s, _ = study.open_study(spec, study.default_storage(tmp_path))
+    s.tell(s.ask(), 0.0)  # the queued as-printed trial
+
+    def session(worker, asks):
+        for _ in range(asks):
+            s.sampler = study.sampler_for(len(s.get_trials()), worker)
+            trial = s.ask()
+            drawn = tuple(p.suggest(trial) for p in spec.space)
+            s.tell(trial, 0.0)
+            yield drawn
+
+    drawn = [*session(0, 2), *session(0, 2), *session(1, 2)]  # a worker, the same resumed, a second one
+    assert len(set(drawn)) == len(drawn)
+    monkeypatch.setenv("MUDPIT_TUNE_WORKER", "x")
+    with pytest.raises(ValueError, match="MUDPIT_TUNE_WORKER must be an integer"):
+        study.worker_index()
+
+
 # ---- studies that run -------------------------------------------------------------------------------------
 
 

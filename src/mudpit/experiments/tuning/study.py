@@ -54,6 +54,8 @@ HEARTBEAT_S = 30
 GRACE_S = 120
 #: Trials sampled at random before TPE models the study, and before the median rule may prune.
 STARTUP_TRIALS = 6
+#: Seeds of the samplers: trials so far x this + the worker's index (:func:`sampler_for`).
+WORKER_SEED_STRIDE = 1000
 #: The A.E.T. weight of the objective (module docstring).
 AET_WEIGHT = 0.01
 #: The user attribute a trial stopped by Ctrl-C / SIGTERM carries, so a resumed study runs it again.
@@ -113,6 +115,26 @@ def _storage(url: str, heartbeat_s: int, grace_s: int):
         raise ValueError(f"cannot open the study storage {url}: {first}; check --storage or --out") from None
 
 
+def sampler_for(trials_so_far: int, worker: int):
+    """Optuna's TPE for the next trial, seeded by how many trials the study holds and by the worker's
+    index (``MUDPIT_TUNE_WORKER``, which ``run_workers`` sets). One fixed seed made a resumed worker
+    draw its first random settings again, and two workers the same ones: measured, SAC's trials 6 and
+    7 repeated trials 2 and 3 after a restart. With one worker the draws still follow from the command
+    and the study's history alone."""
+    import optuna
+
+    seed = trials_so_far * WORKER_SEED_STRIDE + worker
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=STARTUP_TRIALS, constant_liar=True)
+
+
+def worker_index() -> int:
+    """This worker's index among ``mudpit tune --jobs`` workers (0 for a worker started alone)."""
+    text = os.environ.get("MUDPIT_TUNE_WORKER", "0")
+    if not text.isdigit() or int(text) >= WORKER_SEED_STRIDE:
+        raise ValueError(f"MUDPIT_TUNE_WORKER must be an integer in [0, {WORKER_SEED_STRIDE}), got {text!r}")
+    return int(text)
+
+
 def open_study(spec: StudySpec, storage_url: str, heartbeat_s: int = HEARTBEAT_S, grace_s: int = GRACE_S):
     """The study of ``spec`` in ``storage_url``, created (with the as-printed trial queued first) or
     joined; refused when the stored study is another one. Returns (study, storage)."""
@@ -121,7 +143,6 @@ def open_study(spec: StudySpec, storage_url: str, heartbeat_s: int = HEARTBEAT_S
     # A failed trial is one line of ours (Worker.objective), not Optuna's warning with its traceback.
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     storage = _storage(storage_url, heartbeat_s, grace_s)
-    sampler = optuna.samplers.TPESampler(seed=0, n_startup_trials=STARTUP_TRIALS, constant_liar=True)
     pruner = (
         optuna.pruners.MedianPruner(n_startup_trials=STARTUP_TRIALS - 1)
         if spec.prune
@@ -130,7 +151,7 @@ def open_study(spec: StudySpec, storage_url: str, heartbeat_s: int = HEARTBEAT_S
     study = optuna.create_study(
         study_name=spec.name,
         storage=storage,
-        sampler=sampler,
+        sampler=sampler_for(0, 0),
         pruner=pruner,
         direction="maximize",
         load_if_exists=True,
@@ -347,8 +368,9 @@ class Worker:
         again = recover(study, storage)
         if again:
             self.echo(f"trials {again} lost their worker; they run again and resume their training")
-        ran = 0
+        ran, worker = 0, worker_index()
         while self._under_way(study) < self.trials:
+            study.sampler = sampler_for(len(study.get_trials(deepcopy=False)), worker)
             study.optimize(self.objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
             ran += 1
         return ran
@@ -372,7 +394,7 @@ def run_workers(argv: list[str], jobs: int, echo=print) -> int:
     shown one CPU core; returns the worst exit status. Ctrl-C and SIGTERM reach every worker."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
     command = [sys.executable, "-m", "mudpit.cli", *argv, "--jobs", "1"]
-    procs = [subprocess.Popen(command, env=env) for _ in range(jobs)]
+    procs = [subprocess.Popen(command, env={**env, "MUDPIT_TUNE_WORKER": str(i)}) for i in range(jobs)]
     try:
         return max(p.wait() for p in procs)
     except KeyboardInterrupt:
