@@ -40,13 +40,31 @@ def test_a_preset_that_does_not_fit_is_refused(tmp_path, record, words):
 
 
 def test_an_unknown_preset_name_says_where_tuned_presets_come_from(tmp_path, capsys):
-    assert "tuned" not in shipped_presets("tampo") or pytest.skip("a tuned preset ships")
     code = main(
-        ["train", "--algo", "tampo", "--preset", "tuned", "--episodes", "1", "--out", str(tmp_path / "r")]
+        ["train", "--algo", "tampo", "--preset", "nosuch", "--episodes", "1", "--out", str(tmp_path / "r")]
     )
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
-    assert "docs/tuning.md" in err and "none yet" in err
+    assert "docs/tuning.md" in err and "shipped: tuned" in err
+
+
+SHIPPED = [(a, name) for a in ("tampo", "ppo", "sac", "ddpg") for name in shipped_presets(a)]
+
+
+@pytest.mark.parametrize(("algorithm", "name"), SHIPPED)
+def test_every_shipped_preset_is_a_config_its_algorithm_accepts(algorithm, name):
+    """A shipped preset is a study's best trial of that algorithm: its fields build the algorithm's
+    config (the cross-field checks included) and the environment's, with the study it came from."""
+    import dataclasses
+
+    from mudpit.agents.registry import default_config
+    from mudpit.env.config import EnvConfig
+
+    preset = read_preset(name, algorithm)
+    config = dataclasses.replace(default_config(algorithm), **preset["overrides"])
+    assert {k: getattr(config, k) for k in preset["overrides"]} == preset["overrides"]
+    EnvConfig(**preset["env_overrides"])
+    assert preset["study"] == f"{algorithm}-full" and preset["trial"] >= 0 and len(preset["commit"]) == 40
 
 
 def test_a_preset_with_an_unknown_field_is_refused_by_the_config(tmp_path, capsys):
