@@ -16,6 +16,18 @@ _CACHE = Path(os.environ.get("MUDPIT_JAX_CACHE", Path(__file__).resolve().parent
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_disable_most_optimizations", True)  # in case a plugin imported jax first
+#: The same cache, and the same device count, for every process the tests start (a ``mudpit`` command,
+#: a study's worker, a reproduce), so that a program compiled in one is read from the disk in the
+#: others. Without the cache's variable a ``mudpit`` child used its own (~/.cache/mudpit/jax); without
+#: the device count it showed each core as a device (cli.expose_cpu_cores), depending on whether a CLI
+#: test had run in this process first, and split two seeds over two devices with ``pmap``: another
+#: program than the one-device ``jit`` of the same training here (the split is tested on its own, in
+#: tests/experiments/training/test_train.py). Set before JAX starts its backend.
+os.environ["JAX_COMPILATION_CACHE_DIR"] = str(_CACHE)
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+_FLAGS = os.environ.get("XLA_FLAGS", "")
+if "xla_force_host_platform_device_count" not in _FLAGS:
+    os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_force_host_platform_device_count=1".strip()
 
 
 #: Memory mappings above which the compiled programs are dropped (the kernel's default limit is 65,530).

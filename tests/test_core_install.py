@@ -18,7 +18,6 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parents[1]
-_CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(ROOT / ".jax_cache"))
 
 
 def _closure(requirements: list[str], project: dict) -> set[str]:
@@ -94,7 +93,6 @@ def test_the_main_job_runs_without_any_extra(tmp_path):
     from mudpit.terrain.scenarios import TYPICAL_SCENARIOS
 
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env.update(JAX_COMPILATION_CACHE_DIR=_CACHE, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5")
     argv = ["run", "--out", str(tmp_path), "--scenario-limit", "2"]
     code = BLOCKER.format(blocked=extra_only_modules(), argv=argv)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1200)

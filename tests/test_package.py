@@ -4,21 +4,15 @@ import at all (each in a fresh interpreter, so nothing this test session importe
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 from tests.helpers import EASY
 
-_CACHE = os.environ.get("MUDPIT_JAX_CACHE", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
-
 
 def _run(code: str, **extra_env: str) -> str:
-    # The suite's persistent compilation cache (tests/conftest.py), so the settling program is compiled
-    # once. XLA_FLAGS is dropped: `mudpit` CLI tests set it in this process's environment (one device per
-    # core), and a different device count would miss that cache and compile afresh.
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env.update(
-        JAX_COMPILATION_CACHE_DIR=_CACHE, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0.5", **extra_env
-    )
+    # The suite's compilation cache comes with the environment (tests/conftest.py), so the settling
+    # program is compiled once. XLA_FLAGS is dropped, so that each check starts where a user's
+    # interpreter starts.
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} | extra_env
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout

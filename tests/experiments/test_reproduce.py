@@ -13,12 +13,12 @@ import sys
 import time
 import types
 
-import jax
 import numpy as np
 import pytest
 
 from mudpit.experiments import reproduce
 from mudpit.experiments.store import checkpoint
+from mudpit.experiments.training.presets import read_preset, shipped_presets
 from tests.experiments.tinyrun import RUN_T_MAX, SMALL, TRAIN_SCENARIOS
 
 TINY = {"scenario_ids": TRAIN_SCENARIOS, "t_max": RUN_T_MAX, "config": tuple(SMALL.items())}
@@ -80,8 +80,9 @@ def _iterations(run_dir) -> int:
 
 
 def _worker_env() -> dict:
-    """This process's environment and its compilation cache, for child processes and Ray workers."""
-    return {**os.environ, "JAX_COMPILATION_CACHE_DIR": jax.config.jax_compilation_cache_dir}
+    """This process's environment (its compilation cache and device count: tests/conftest.py), for
+    child processes and Ray workers."""
+    return dict(os.environ)
 
 
 def _reproduce_process(plan_file, out, log):
@@ -245,4 +246,16 @@ def test_a_studys_estimate_scales_the_plans_measured_training_to_its_trials():
     assert studies[0]["trial_s"] == pytest.approx(32 * 1.0 * 2 / 5 + 50.0)
     assert studies[0]["predicted_s"] == pytest.approx(20 * studies[0]["trial_s"])
     tuned, missing = reproduce.tuned_plan(plan)
-    assert missing == sorted({"tampo", "sac", "ppo", "ddpg"}) and tuned.trainings == plan.trainings
+    shipping = {a for a in ("tampo", "sac", "ppo", "ddpg") if "tuned" in shipped_presets(a)}
+    assert missing == sorted({"tampo", "sac", "ppo", "ddpg"} - shipping)
+    for t, before in zip(tuned.trainings, plan.trainings, strict=True):
+        # a training of an algorithm with a tuned preset takes it, its own --set items on top
+        preset = read_preset("tuned", t.algo)["overrides"] if t.algo in shipping else {}
+        assert dict(t.config) == {**preset, **dict(before.config)}
+        assert (t.name, t.algo, t.variant, t.seeds, t.episodes) == (
+            before.name,
+            before.algo,
+            before.variant,
+            before.seeds,
+            before.episodes,
+        )

@@ -8,6 +8,7 @@ import shutil
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -398,3 +399,34 @@ def test_a_disk_too_full_for_the_next_checkpoint_is_found_before_the_chunk(
     ):
         train(algo, env_params, (0, 1), EPISODES, tmp_path / "run", CHUNK, show_progress=False)
     assert not ran and not checkpoint.exists(tmp_path / "run")
+
+
+def test_seeds_split_over_two_devices_train_as_on_one(tiny_run_dir, tmp_path):
+    """``mudpit`` shows each CPU core as a device, and a training then splits its seeds over them with
+    ``pmap`` (the path a user's ``mudpit train`` takes on a multi-core machine; this suite's processes
+    see one device, tests/conftest.py): tinyrun.py's run trained on two devices logs the episodes the
+    one-device run logs, to float32 tolerance."""
+    out = tmp_path / "split"
+    code = (
+        "import sys, jax\n"
+        "from tests.experiments.tinyrun import train_tiny_run\n"
+        "assert jax.local_device_count() == 2\n"
+        "train_tiny_run(sys.argv[1])\n"
+    )
+    flags = os.environ["XLA_FLAGS"].replace(
+        "--xla_force_host_platform_device_count=1", "--xla_force_host_platform_device_count=2"
+    )
+    root = Path(__file__).resolve().parents[3]
+    env = dict(os.environ, XLA_FLAGS=flags, PYTHONPATH=f"{root / 'src'}{os.pathsep}{root}")
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(out)], capture_output=True, text=True, env=env, timeout=900
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert checkpoint.read_metadata(out)["devices"] == 2
+    one, split = (
+        load_log(d / "episodes.npz", checkpoint.read_metadata(d)).columns() for d in (tiny_run_dir, out)
+    )
+    assert len(one["seed"]) == len(split["seed"]) > 0
+    for column in ("seed", "episode", "length", "success"):
+        np.testing.assert_array_equal(split[column], one[column], err_msg=column)
+    np.testing.assert_allclose(split["episode_return"], one["episode_return"], rtol=1e-4, atol=1e-4)

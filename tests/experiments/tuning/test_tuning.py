@@ -68,7 +68,7 @@ def _spec(space=SPACE):
 
 
 def _env():
-    return dict(os.environ, PYTHONPATH=str(SRC), XLA_FLAGS="--xla_force_host_platform_device_count=1")
+    return dict(os.environ, PYTHONPATH=str(SRC))
 
 
 def _worker(out, trials, *extra):
