@@ -34,22 +34,25 @@ SPACE = {"critic_lambda": {"choices": [0.95, 0.9]}}
 #: tinyrun's budget: 32 episodes of T_max 16 = 512 steps = 4 iterations of 128, in 2 chunks.
 EPISODES, CHUNK, SEEDS = RUN_EPISODES, RUN_CHUNK, (100, 101)
 
-#: A worker of the tiny study, as a script: argv is (out, trials[, heartbeat seconds]).
+#: One value head cannot give Eq. (35) its sigma_V: the config refuses it, so a trial at 1 fails; five is
+#: TAMPO's own, and a trial at five compiles the program of the other trials here.
+FAILING_SPACE = {**SPACE, "num_value_heads": {"choices": [5, 1]}}
+FAILING = {"critic_lambda": 0.9, "num_value_heads": 1}
+
+#: A worker of the tiny study, as a script: argv is (out, trials, space as JSON).
 WORKER = textwrap.dedent(
     f"""
-    import sys
+    import json, sys
     from mudpit.cli import keep_compiled_programs
     keep_compiled_programs()
     from mudpit.experiments.tuning import spaces, study
     from mudpit.terrain.scenarios import get_scenario
     out, trials = sys.argv[1], int(sys.argv[2])
-    beat = int(sys.argv[3]) if len(sys.argv) > 3 else study.HEARTBEAT_S
     fixed = {FIXED!r}
-    space = spaces.space_from_json({SPACE!r}, "tampo", "full", fixed["algo"])
+    space = spaces.space_from_json(json.loads(sys.argv[3]), "tampo", "full", fixed["algo"])
     spec = study.StudySpec("tampo", "full", {EPISODES}, {SEEDS!r}, fixed, space, prune=False)
     pits = (tuple(map(get_scenario, {FIT!r})), tuple(map(get_scenario, {VALIDATION!r})))
-    worker = study.Worker(spec, out, study.default_storage(out), trials, beat, 2 * beat, pits=pits,
-                          chunk_iterations={CHUNK})
+    worker = study.Worker(spec, out, study.default_storage(out), trials, pits=pits, chunk_iterations={CHUNK})
     print("ran", worker.run(), flush=True)
     """
 )
@@ -71,9 +74,9 @@ def _env():
     return dict(os.environ, PYTHONPATH=str(SRC))
 
 
-def _worker(out, trials, *extra):
+def _worker(out, trials, space=SPACE):
     return subprocess.Popen(
-        [sys.executable, "-c", WORKER, str(out), str(trials), *map(str, extra)],
+        [sys.executable, "-c", WORKER, str(out), str(trials), json.dumps(space)],
         env=_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -227,44 +230,14 @@ def test_a_resumed_worker_and_a_second_worker_draw_other_settings(tmp_path, monk
 # ---- studies that run -------------------------------------------------------------------------------------
 
 
-def test_a_failing_trial_is_recorded_with_its_error_and_the_study_goes_on(tmp_path):
-    from mudpit.terrain.scenarios import get_scenario
-
-    # one value head cannot give Eq. (35) its sigma_V: the config refuses it; five is TAMPO's own, and the
-    # trial at five compiles the program the other tests here compile
-    fixed = FIXED
-    space = spaces.space_from_json(
-        {**SPACE, "num_value_heads": {"choices": [5, 1]}}, "tampo", "full", fixed["algo"]
-    )
-    spec = study.StudySpec("tampo", "full", EPISODES, SEEDS, fixed, space, False)
-    url = study.default_storage(tmp_path)
-    s, _ = study.open_study(spec, url)
-    s.enqueue_trial({"critic_lambda": 0.9, "num_value_heads": 1})
-    pits = (tuple(map(get_scenario, FIT)), tuple(map(get_scenario, VALIDATION)))
-    lines = []
-    worker = study.Worker(spec, tmp_path, url, 2, pits=pits, chunk_iterations=CHUNK, echo=lines.append)
-    assert worker.run() == 2
-    first, failed = _trials(tmp_path)
-    assert first.state == optuna.trial.TrialState.COMPLETE and first.user_attrs["as_printed"]
-    assert first.user_attrs["validated_on"] == list(VALIDATION)  # scored on the validation pits only
-    assert failed.state == optuna.trial.TrialState.FAIL
-    assert "sigma_V needs an ensemble" in failed.user_attrs["error"]
-    assert any("trial 1: failed" in line for line in lines)
-    # the summary names both, and its preset is the completed trial's, as mudpit train --preset reads it
-    from mudpit.experiments.training.presets import read_preset
-    from mudpit.experiments.tuning.summary import write_summary
-
-    write_summary(spec, url, tmp_path)
-    table = (tmp_path / "summary.md").read_text()
-    assert "complete (as printed)" in table and "sigma_V needs an ensemble" in table
-    preset = read_preset(str(tmp_path / "preset.json"), "tampo")
-    assert preset["trial"] == 0
-    assert preset["overrides"] == {**fixed["algo"], "critic_lambda": 0.95, "num_value_heads": 5}
-    assert (tmp_path / "trials.png").stat().st_size > 0
-
-
-def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tmp_path):
-    proc = _worker(tmp_path, 2)
+def test_a_study_killed_mid_trial_resumes_and_a_failing_trial_is_recorded_as_the_study_goes_on(tmp_path):
+    """A worker killed (SIGKILL) after its trial's first checkpoint; the same command again runs the
+    trial again in its directory, resuming its training, runs the queued trial whose config is refused
+    (recorded as failed with its error) and stops at two ended trials: nothing lost, nothing run twice.
+    The summary names both, and its preset is the completed trial's, as mudpit train --preset reads it."""
+    s, _ = study.open_study(_spec(FAILING_SPACE), study.default_storage(tmp_path))
+    s.enqueue_trial(FAILING)
+    proc = _worker(tmp_path, 2, FAILING_SPACE)
     checkpoint = tmp_path / "trials" / "0000" / "checkpoint.json"
     deadline = time.monotonic() + 600
     while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -273,20 +246,31 @@ def test_a_study_killed_mid_trial_resumes_without_losing_or_repeating_a_trial(tm
     os.kill(proc.pid, signal.SIGKILL)  # after the first of the trial's two chunks
     proc.wait()
     assert json.loads(checkpoint.read_text())["iterations"] == CHUNK
-    (running,) = _trials(tmp_path)
-    assert running.state == optuna.trial.TrialState.RUNNING
+    running, queued = _trials(tmp_path)
+    assert running.state == optuna.trial.TrialState.RUNNING and running.user_attrs["as_printed"]
+    assert queued.state == optuna.trial.TrialState.WAITING
 
-    again = _worker(tmp_path, 2)
+    again = _worker(tmp_path, 2, FAILING_SPACE)
     out = again.communicate(timeout=900)[0]
     assert again.returncode == 0, out
-    assert "trials [0] lost their worker" in out
-    trials = _trials(tmp_path)
-    states = [t.state.name for t in trials]
-    assert states == ["FAIL", "COMPLETE", "COMPLETE"]
-    retry = trials[1]
-    assert retry.system_attrs["failed_trial"] == 0 and retry.params == trials[0].params
+    assert "trials [0] lost their worker" in out and "trial 1: failed" in out
+    killed, failed, retry = _trials(tmp_path)
+    assert [t.state.name for t in (killed, failed, retry)] == ["FAIL", "FAIL", "COMPLETE"]
+    assert "sigma_V needs an ensemble" in failed.user_attrs["error"] and failed.params == FAILING
+    assert retry.system_attrs["failed_trial"] == 0 and retry.params == killed.params
     assert retry.user_attrs["run_dir"] == str(Path("trials") / "0000")  # it resumed the killed training
-    assert trials[2].user_attrs["run_dir"] == str(Path("trials") / "0002")
+    assert retry.user_attrs["validated_on"] == list(VALIDATION)  # scored on the validation pits only
+
+    from mudpit.experiments.training.presets import read_preset
+    from mudpit.experiments.tuning.summary import write_summary
+
+    write_summary(_spec(FAILING_SPACE), study.default_storage(tmp_path), tmp_path)
+    table = (tmp_path / "summary.md").read_text()
+    assert "complete (as printed)" in table and "sigma_V needs an ensemble" in table
+    preset = read_preset(str(tmp_path / "preset.json"), "tampo")
+    assert preset["trial"] == retry.number
+    assert preset["overrides"] == {**FIXED["algo"], "critic_lambda": 0.95, "num_value_heads": 5}
+    assert (tmp_path / "trials.png").stat().st_size > 0
 
 
 def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):
