@@ -14,7 +14,9 @@ import pytest
 
 _CACHE = Path(os.environ.get("MUDPIT_JAX_CACHE", Path(__file__).resolve().parents[1] / ".jax_cache"))
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+# every program, the small ones too: a process the tests start compiles some 170 of them (measured in a
+# study worker, beside two trainings: 16.5 s of compiles, 9.2 s with the small ones read from the disk)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_disable_most_optimizations", True)  # in case a plugin imported jax first
 #: The same cache, and the same device count, for every process the tests start (a ``mudpit`` command,
 #: a study's worker, a reproduce), so that a program compiled in one is read from the disk in the
@@ -24,7 +26,7 @@ jax.config.update("jax_disable_most_optimizations", True)  # in case a plugin im
 #: program than the one-device ``jit`` of the same training here (the split is tested on its own, in
 #: tests/experiments/training/test_train.py). Set before JAX starts its backend.
 os.environ["JAX_COMPILATION_CACHE_DIR"] = str(_CACHE)
-os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 _FLAGS = os.environ.get("XLA_FLAGS", "")
 if "xla_force_host_platform_device_count" not in _FLAGS:
     os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_force_host_platform_device_count=1".strip()
