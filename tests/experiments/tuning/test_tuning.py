@@ -204,9 +204,10 @@ def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tm
 
 @pytest.mark.filterwarnings("ignore:Heartbeat of storage")
 def test_a_resumed_worker_and_a_second_worker_draw_other_settings(tmp_path, monkeypatch):
-    """Each ask is seeded as Worker.run seeds it (the study's trial count, the worker's index): a worker
-    that resumes a study, or a second worker beside it, does not draw the first worker's settings again
-    (one fixed seed made a resumed SAC study repeat its random start)."""
+    """Each ask is seeded as Worker.run seeds it (the study's name and trial count, the worker's index):
+    a worker that resumes a study, a second worker beside it, or another algorithm's study does not
+    draw the first worker's settings again (one fixed seed made a resumed SAC study repeat its random
+    start, and PPO's study TAMPO's)."""
     space = {"critic_lambda": {"low": 0.0, "high": 1.0}, "epochs": {"low": 1, "high": 10}}
     spec = _spec(space)
     s, _ = study.open_study(spec, study.default_storage(tmp_path))
@@ -214,7 +215,7 @@ def test_a_resumed_worker_and_a_second_worker_draw_other_settings(tmp_path, monk
 
     def session(worker, asks):
         for _ in range(asks):
-            s.sampler = study.sampler_for(len(s.get_trials()), worker)
+            s.sampler = study.sampler_for(s.study_name, len(s.get_trials()), worker)
             trial = s.ask()
             drawn = tuple(p.suggest(trial) for p in spec.space)
             s.tell(trial, 0.0)
@@ -222,6 +223,11 @@ def test_a_resumed_worker_and_a_second_worker_draw_other_settings(tmp_path, monk
 
     drawn = [*session(0, 2), *session(0, 2), *session(1, 2)]  # a worker, the same resumed, a second one
     assert len(set(drawn)) == len(drawn)
+    firsts = {
+        optuna.create_study(sampler=study.sampler_for(name, 1, 0)).ask().suggest_float("x", 0.0, 1.0)
+        for name in ("tampo-full", "ppo-full", "sac-full", "ddpg-full")
+    }
+    assert len(firsts) == 4
     monkeypatch.setenv("MUDPIT_TUNE_WORKER", "x")
     with pytest.raises(ValueError, match="MUDPIT_TUNE_WORKER must be an integer"):
         study.worker_index()

@@ -54,7 +54,8 @@ HEARTBEAT_S = 30
 GRACE_S = 120
 #: Trials sampled at random before TPE models the study, and before the median rule may prune.
 STARTUP_TRIALS = 6
-#: Seeds of the samplers: trials so far x this + the worker's index (:func:`sampler_for`).
+#: Seeds of the samplers: the study's name hashed, + trials so far x this + the worker's index
+#: (:func:`sampler_for`).
 WORKER_SEED_STRIDE = 1000
 #: The A.E.T. weight of the objective (module docstring).
 AET_WEIGHT = 0.01
@@ -115,15 +116,18 @@ def _storage(url: str, heartbeat_s: int, grace_s: int):
         raise ValueError(f"cannot open the study storage {url}: {first}; check --storage or --out") from None
 
 
-def sampler_for(trials_so_far: int, worker: int):
-    """Optuna's TPE for the next trial, seeded by how many trials the study holds and by the worker's
-    index (``MUDPIT_TUNE_WORKER``, which ``run_workers`` sets). One fixed seed made a resumed worker
-    draw its first random settings again, and two workers the same ones: measured, SAC's trials 6 and
-    7 repeated trials 2 and 3 after a restart. With one worker the draws still follow from the command
-    and the study's history alone."""
+def sampler_for(study_name: str, trials_so_far: int, worker: int):
+    """Optuna's TPE for the next trial, seeded by the study's name, how many trials the study holds and
+    the worker's index (``MUDPIT_TUNE_WORKER``, which ``run_workers`` sets). One fixed seed made a
+    resumed worker draw its first random settings again, two workers the same ones, and every study the
+    same first draws of the fields they share: measured, SAC's trials 6 and 7 repeated trials 2 and 3
+    after a restart, and PPO's trial 1 took TAMPO's trial 1's rollout, clipping and sigma_init. With one
+    worker the draws still follow from the command and the study's history alone."""
+    import zlib
+
     import optuna
 
-    seed = trials_so_far * WORKER_SEED_STRIDE + worker
+    seed = (zlib.crc32(study_name.encode()) + trials_so_far * WORKER_SEED_STRIDE + worker) % 2**32
     return optuna.samplers.TPESampler(seed=seed, n_startup_trials=STARTUP_TRIALS, constant_liar=True)
 
 
@@ -151,7 +155,7 @@ def open_study(spec: StudySpec, storage_url: str, heartbeat_s: int = HEARTBEAT_S
     study = optuna.create_study(
         study_name=spec.name,
         storage=storage,
-        sampler=sampler_for(0, 0),
+        sampler=sampler_for(spec.name, 0, 0),
         pruner=pruner,
         direction="maximize",
         load_if_exists=True,
@@ -370,7 +374,7 @@ class Worker:
             self.echo(f"trials {again} lost their worker; they run again and resume their training")
         ran, worker = 0, worker_index()
         while self._under_way(study) < self.trials:
-            study.sampler = sampler_for(len(study.get_trials(deepcopy=False)), worker)
+            study.sampler = sampler_for(study.study_name, len(study.get_trials(deepcopy=False)), worker)
             study.optimize(self.objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
             ran += 1
         return ran
