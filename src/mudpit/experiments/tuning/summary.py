@@ -51,7 +51,7 @@ def importances(study) -> dict[str, float] | None:
         }
 
 
-def summary(spec: StudySpec, study) -> dict:
+def summary(study) -> dict:
     from optuna.trial import TrialState
 
     trials = study.get_trials(deepcopy=False)
@@ -62,7 +62,7 @@ def summary(spec: StudySpec, study) -> dict:
     starts = [t.datetime_start for t in trials if t.datetime_start]
     ends = [t.datetime_complete for t in trials if t.datetime_complete]
     return {
-        "study": spec.name,
+        "study": study.study_name,
         "identity": study.user_attrs.get("identity"),
         "commit": study.user_attrs.get("commit"),
         "ended_trials": sum(ended(t) for t in trials),
@@ -111,7 +111,7 @@ def _markdown(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plot(spec: StudySpec, study, path: Path) -> Path:
+def _plot(study, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,14 +121,14 @@ def _plot(spec: StudySpec, study, path: Path) -> Path:
         warnings.simplefilter("ignore")  # the matplotlib plots are marked experimental
         ax = optuna.visualization.matplotlib.plot_optimization_history(study)
     ax.set_ylabel("validation score (S.R. % - 0.01 A.E.T. s)")
-    ax.set_title(f"{spec.name}: trials")
+    ax.set_title(f"{study.study_name}: trials")
     return save_figure(ax.figure, path)
 
 
 def write_summary(spec: StudySpec, storage_url: str, out) -> list[Path]:
     out = Path(out)
     study, _ = open_study(spec, storage_url)  # refused unless it is the study of this command
-    s = summary(spec, study)
+    s = summary(study)
     written = [
         atomic_write_text(out / "summary.json", json.dumps(s, indent=1, default=str) + "\n"),
         atomic_write_text(out / "summary.md", _markdown(s)),
@@ -144,5 +144,5 @@ def write_summary(spec: StudySpec, storage_url: str, out) -> list[Path]:
             commit=s["commit"],
         )
         written.append(atomic_write_text(out / "preset.json", json.dumps(preset, indent=1) + "\n"))
-        written.append(_plot(spec, study, out / "trials.png"))
+        written.append(_plot(study, out / "trials.png"))
     return written
