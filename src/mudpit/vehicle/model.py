@@ -494,15 +494,20 @@ def step(
     torque_limit, loop_gain = drive_loop_limits(params, geometry, tuning)
     inputs = _StepInputs(mu=mu, tuning=tuning, torque_limit=torque_limit, loop_gain=loop_gain)
 
-    def body(s, _):
-        return _substep(params, geometry, terrain.surface, inputs, safe, s)[0], None
+    def body(carry, _):
+        return _substep(params, geometry, terrain.surface, inputs, safe, carry[0]), None
 
     # The sub-steps read the slices' views, not the map (carrying it through them would cost a copy a
-    # sub-step).
+    # sub-step). Every sub-step, the last included, is the scan's one body, so the program holds the
+    # sub-step once: compiling and tracing it cost twice as much with the last one written after the
+    # scan. The carry holds the last sub-step's contact output, which the sensors and the soil read.
     soil = state.soil
     start = _replace(start, soil=None)
-    state, _ = jax.lax.scan(body, start, None, length=params.substeps - 1)
-    state, c = _substep(params, geometry, terrain.surface, inputs, safe, state)
+    no_contact = jax.tree.map(
+        lambda x: jnp.zeros(x.shape, x.dtype),
+        jax.eval_shape(lambda s: _substep(params, geometry, terrain.surface, inputs, safe, s)[1], start),
+    )
+    (state, c), _ = jax.lax.scan(body, (start, no_contact), None, length=params.substeps)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole and
     # presses nothing (what was pending before it stays pending).
     finite = jnp.all(
