@@ -43,7 +43,13 @@ from mudpit.env.pits import user_scenarios
 from mudpit.terrain.pit import PitShape
 from mudpit.terrain.scenarios import Scenario, ScenarioBank, build_bank, get_scenario, scenario_set
 from mudpit.vehicle.geometry import vehicle_geometry
-from mudpit.vehicle.model import Command, Sensors, VehicleState, bank_terrain, init_state, step
+from mudpit.vehicle.model import (
+    Sensors,
+    VehicleState,
+    bank_terrain,
+    initial_pose_state,
+    settle_with_sensors,
+)
 from mudpit.vehicle.params import VehicleParams
 from mudpit.vehicle.presets import DEFAULT_VEHICLE
 from mudpit.vehicle.tuning import VehicleTuning, vehicle_tuning
@@ -137,18 +143,25 @@ def _settled_starts(
     def one(index, heading):
         terrain = bank_terrain(bank, index)
         drum_xy = start_drum_xy(bank.pit(index), heading, lead_m, vehicle)
-        s = init_state(
-            terrain, vehicle, drum_xy, heading_rad=heading, settle_seconds=SETTLE_SECONDS, tuning=tuning
+        # One zero-command step more than the settling gives the sensor record of the settled
+        # machine, i.e. the observation at reset; the clock is set back so that an episode starts at
+        # t = 0. The rut map is not stored (a reset puts the start on a fresh map or a new epoch of the
+        # machine's own, model.start_on_soil): 158 kB a start would be 973 MB over the training set's
+        # 768 x 8 starts.
+        s, sensors = settle_with_sensors(
+            initial_pose_state(vehicle, terrain.surface, drum_xy, heading, tuning),
+            terrain,
+            vehicle,
+            SETTLE_SECONDS + vehicle.control_dt_s,
+            tuning,
         )
-        # One zero-command step more gives the sensor record of the settled machine, i.e. the
-        # observation at reset; the clock is set back so that an episode starts at t = 0. The rut map
-        # is not stored (a reset puts the start on a fresh map or a new epoch of the machine's own,
-        # model.start_on_soil): 158 kB a start would be 973 MB over the training set's 768 x 8 starts.
-        s, sensors = step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), terrain, vehicle, tuning)
-        return dataclasses.replace(s, time=jnp.zeros_like(s.time), soil=None), sensors
+        return dataclasses.replace(s, soil=None), sensors
 
-    per_heading = jax.vmap(one, in_axes=(None, 0))
-    return jax.vmap(per_heading, in_axes=(0, None))(jnp.arange(len(bank)), headings)
+    # One vmap over the n x K pairs, not a vmap over headings inside one over scenarios: the same
+    # settling, but the nested form took 2.3 times as long to trace (24.6 s against 10.9 s).
+    n, k = len(bank), headings.shape[0]
+    pairs = jax.vmap(one)(jnp.repeat(jnp.arange(n), k), jnp.tile(headings, n))
+    return jax.tree.map(lambda x: x.reshape(n, k, *x.shape[1:]), pairs)
 
 
 def resolve_scenarios(

@@ -612,15 +612,29 @@ def settle(
     tuning: VehicleTuning | None = None,
 ):
     """Let the machine come to rest under zero commands (the MDP's "settled, at rest" start)."""
+    return settle_with_sensors(state, terrain, params, seconds, tuning)[0]
+
+
+def settle_with_sensors(
+    state: VehicleState,
+    terrain: Terrain,
+    params: VehicleParams,
+    seconds: float = 3.0,
+    tuning: VehicleTuning | None = None,
+) -> tuple[VehicleState, Sensors]:
+    """:func:`settle`, and the sensor record of its last step (a settled machine's observation): the
+    record is carried through the steps' scan, so a program that needs it holds the step once."""
     zero = Command(jnp.float32(0.0), jnp.float32(0.0))
     n = round(seconds / params.control_dt_s)
 
-    def body(s, _):
-        s, _ = step(s, zero, terrain, params, tuning)
-        return s, None
+    def body(carry, _):
+        return step(carry[0], zero, terrain, params, tuning), None
 
-    state, _ = jax.lax.scan(body, state, None, length=n)
-    return _replace(state, time=jnp.float32(0.0))
+    no_record = jax.tree.map(
+        lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(lambda s: body((s, None), None)[0][1], state)
+    )
+    (state, sensors), _ = jax.lax.scan(body, (state, no_record), None, length=n)
+    return _replace(state, time=jnp.float32(0.0)), sensors
 
 
 @functools.partial(jax.jit, static_argnames=("params", "settle_seconds"))
