@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mudpit.experiments.checks.simulate import constant_commands, rollout, settled, uniform_terrain
-from mudpit.vehicle.model import Command, initial_pose_state, step
+from mudpit.vehicle.geometry import static_axle_loads
+from mudpit.vehicle.model import Command, initial_pose_state, settle, settle_with_sensors, step
 from mudpit.vehicle.multibody import spd_solve
 from mudpit.vehicle.params import VehicleParams
 
@@ -26,6 +27,20 @@ def test_spd_solve_matches_lapack():
     np.testing.assert_allclose(
         np.asarray(spd_solve(jnp.asarray(m), jnp.asarray(b))), np.linalg.solve(m, b), rtol=1e-4
     )
+
+
+def test_the_settled_record_is_the_last_settling_step_s():
+    """settle_with_sensors carries the record through its scan: it is what one more step after the
+    rest of the settling records, and its state is settle's."""
+    start = initial_pose_state(P, FLAT.surface, (0.0, 0.0), 0.0)
+    state, record = jax.jit(lambda s: settle_with_sensors(s, FLAT, P, 0.3))(start)
+    before = jax.jit(lambda s: settle(s, FLAT, P, 0.2))(start)
+    after, expected = jax.jit(lambda s: step(s, Command(jnp.float32(0.0), jnp.float32(0.0)), FLAT, P))(before)
+    assert float(state.time) == 0.0
+    for got, want in ((state.pos, after.pos), (record.drum_pos, expected.drum_pos)):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(record.normal_force), np.asarray(expected.normal_force), rtol=1e-3)
+    assert float(jnp.sum(record.normal_force)) > 0.5 * sum(static_axle_loads(P))  # not a placeholder
 
 
 def test_free_fall_accelerates_at_g_without_rotating():
