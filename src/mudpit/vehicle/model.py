@@ -393,6 +393,12 @@ def _soil_after_step(params: VehicleParams, layout, s: VehicleState, point, fram
     return soil, soil_map.soil_view(soil, s.soil_epoch, point[:2], along, across, length, width)
 
 
+def _zeros_of(fn, *args):
+    """Zeros shaped like ``fn(*args)`` (not run): the first carry of a scan that keeps what its last
+    iteration returned."""
+    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(fn, *args))
+
+
 def _replace(s: VehicleState, **kw) -> VehicleState:
     return dataclasses.replace(s, **kw)
 
@@ -503,10 +509,7 @@ def step(
     # scan. The carry holds the last sub-step's contact output, which the sensors and the soil read.
     soil = state.soil
     start = _replace(start, soil=None)
-    no_contact = jax.tree.map(
-        lambda x: jnp.zeros(x.shape, x.dtype),
-        jax.eval_shape(lambda s: _substep(params, geometry, terrain.surface, inputs, safe, s)[1], start),
-    )
+    no_contact = _zeros_of(lambda s: _substep(params, geometry, terrain.surface, inputs, safe, s)[1], start)
     (state, c), _ = jax.lax.scan(body, (start, no_contact), None, length=params.substeps)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole and
     # presses nothing (what was pending before it stays pending).
@@ -630,9 +633,7 @@ def settle_with_sensors(
     def body(carry, _):
         return step(carry[0], zero, terrain, params, tuning), None
 
-    no_record = jax.tree.map(
-        lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(lambda s: body((s, None), None)[0][1], state)
-    )
+    no_record = _zeros_of(lambda s: body((s, None), None)[0][1], state)
     (state, sensors), _ = jax.lax.scan(body, (state, no_record), None, length=n)
     return _replace(state, time=jnp.float32(0.0)), sensors
 
