@@ -393,12 +393,6 @@ def _soil_after_step(params: VehicleParams, layout, s: VehicleState, point, fram
     return soil, soil_map.soil_view(soil, s.soil_epoch, point[:2], along, across, length, width)
 
 
-def _zeros_of(fn, *args):
-    """Zeros shaped like ``fn(*args)`` (not run): the first carry of a scan that keeps what its last
-    iteration returned."""
-    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(fn, *args))
-
-
 def _replace(s: VehicleState, **kw) -> VehicleState:
     return dataclasses.replace(s, **kw)
 
@@ -505,11 +499,16 @@ def step(
 
     # The sub-steps read the slices' views, not the map (carrying it through them would cost a copy a
     # sub-step). Every sub-step, the last included, is the scan's one body, so the program holds the
-    # sub-step once: compiling and tracing it cost twice as much with the last one written after the
-    # scan. The carry holds the last sub-step's contact output, which the sensors and the soil read.
+    # sub-step once: compiling it cost twice as much with the last one written after the scan. The
+    # carry holds the last sub-step's contact output, which the sensors and the soil read (carried,
+    # not stacked: 10 sub-steps' outputs would be 16 kB a machine); its first value is zeros of its
+    # shape, for which the sub-step is traced (not compiled) once more.
     soil = state.soil
     start = _replace(start, soil=None)
-    no_contact = _zeros_of(lambda s: _substep(params, geometry, terrain.surface, inputs, safe, s)[1], start)
+    no_contact = jax.tree.map(
+        lambda x: jnp.zeros(x.shape, x.dtype),
+        jax.eval_shape(lambda s: _substep(params, geometry, terrain.surface, inputs, safe, s)[1], start),
+    )
     (state, c), _ = jax.lax.scan(body, (start, no_contact), None, length=params.substeps)
     # Checked once per control step: a step that went non-finite anywhere is discarded whole and
     # presses nothing (what was pending before it stays pending).
@@ -626,16 +625,12 @@ def settle_with_sensors(
     tuning: VehicleTuning | None = None,
 ) -> tuple[VehicleState, Sensors]:
     """:func:`settle`, and the sensor record of its last step (a settled machine's observation): the
-    record is carried through the steps' scan, so a program that needs it holds the step once."""
+    steps' scan stacks their records (small) and the last is kept, so a program that needs it holds
+    the step once."""
     zero = Command(jnp.float32(0.0), jnp.float32(0.0))
     n = round(seconds / params.control_dt_s)
-
-    def body(carry, _):
-        return step(carry[0], zero, terrain, params, tuning), None
-
-    no_record = _zeros_of(lambda s: body((s, None), None)[0][1], state)
-    (state, sensors), _ = jax.lax.scan(body, (state, no_record), None, length=n)
-    return _replace(state, time=jnp.float32(0.0)), sensors
+    state, records = jax.lax.scan(lambda s, _: step(s, zero, terrain, params, tuning), state, None, length=n)
+    return _replace(state, time=jnp.float32(0.0)), jax.tree.map(lambda x: x[-1], records)
 
 
 @functools.partial(jax.jit, static_argnames=("params", "settle_seconds"))
