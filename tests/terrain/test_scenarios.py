@@ -113,3 +113,27 @@ def test_unknown_set_and_id_name_the_choices():
         get_scenario("train-mu0.35-b3.0-d0.08")  # b_m = 3 is interpolation, not training
     with pytest.raises(ValueError, match="unknown scenario id"):
         get_scenario("nonsense")
+
+
+def test_banks_of_one_shape_share_a_compiled_program_and_keep_their_own_pits():
+    """jit traces once for every bank of n pits (a new test set does not trace the simulator again), the
+    program reads each bank's own arrays, and a trace that asks for the host records is refused."""
+    import jax
+
+    from mudpit.terrain.scenarios import build_bank, scenario_set
+
+    traces = []
+
+    @jax.jit
+    def deepest(bank):
+        traces.append(len(bank))
+        return bank.depth.max() + bank.field(0).mu_offset
+
+    interp, extrap = build_bank(scenario_set("interp")[-2:]), build_bank(scenario_set("extrap")[-2:])
+    assert jax.tree.structure(interp) == jax.tree.structure(extrap)
+    for bank in (interp, extrap):
+        assert float(deepest(bank)) == pytest.approx(float(bank.depth.max() + bank.mu_offset[0]))
+    assert traces == [2]
+    assert interp.scenarios[0].id.startswith("interp") and extrap.scenarios[0].id.startswith("extrap")
+    with pytest.raises(RuntimeError, match="host data"):
+        jax.jit(lambda bank: bank.scenarios[0].mu_base)(interp)

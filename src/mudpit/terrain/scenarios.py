@@ -250,24 +250,44 @@ def format_table(scenarios, fmt: str = "csv") -> str:
 BANK_TABLE_SHAPE = (191, 201)
 
 
+class HostRecords:
+    """What a bank says about its pits to code outside a trace: the scenario records and the raster's
+    grid. They sit in the bank's pytree metadata under an equality that ignores them, because jit keys
+    its cache on the metadata: compared, every new set of pits traced and lowered each program again
+    (measured, 25-30 s of a 2-pit evaluation on this CPU with the disk cache serving the compile);
+    ignored, banks of the same shapes share one compiled program. That is sound only while no traced
+    code reads them, so :class:`ScenarioBank` refuses to hand them to a trace."""
+
+    __slots__ = ("grid", "scenarios")
+
+    def __init__(self, scenarios: tuple[Scenario, ...], grid: GridSpec):
+        self.scenarios, self.grid = scenarios, grid
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, HostRecords)
+
+    def __hash__(self) -> int:
+        return hash(HostRecords)
+
+
 @functools.partial(
     jax.tree_util.register_dataclass,
     data_fields=["mu_base", "mu_offset", "depth", "a_m", "b_m", "sat", "origin_xy", "cell_m", "table_shape"],
-    meta_fields=["scenarios", "grid", "rim_fillet"],
+    meta_fields=["records", "rim_fillet"],
 )
 @dataclass(frozen=True)
 class ScenarioBank:
     """A whole set as arrays (float32): pit parameters and the adhesion rasters.
 
-    A pytree (arrays are leaves, the scenario list and grid static), so a bank can be a jit argument
-    and is shared under ``vmap``. ``field(i)`` gives scenario ``i``'s :class:`AdhesionField` and ``pit(i)``
-    its :class:`PitShape`, both by indexing, so they trace with ``i`` a traced integer. ``grid`` describes
-    the raster for code outside a trace; the traced lookups read it from the data leaves ``origin_xy``,
-    ``cell_m`` and ``table_shape``, so that it is not a constant of the compiled program.
+    A pytree (arrays are leaves), so a bank can be a jit argument and is shared under ``vmap``; every
+    bank of n scenarios with tables of one shape is the same program to jit (:class:`HostRecords`).
+    ``field(i)`` gives scenario ``i``'s :class:`AdhesionField` and ``pit(i)`` its :class:`PitShape`, both
+    by indexing, so they trace with ``i`` a traced integer. ``scenarios`` and ``grid`` are for code
+    outside a trace (a trace that asks for them is refused); the traced lookups read the grid from the
+    data leaves ``origin_xy``, ``cell_m`` and ``table_shape``.
     """
 
-    scenarios: tuple[Scenario, ...]
-    grid: GridSpec
+    records: HostRecords
     mu_base: jnp.ndarray  # (n,)
     mu_offset: jnp.ndarray  # (n,) mu_base + raster mean of Delta mu (see AdhesionField)
     depth: jnp.ndarray  # (n,)
@@ -279,8 +299,25 @@ class ScenarioBank:
     cell_m: jnp.ndarray  # () grid.cell_m
     table_shape: jnp.ndarray  # (2,) int32 (ny + 1, nx + 1): the tables' extent inside ``sat``
 
+    def _host(self) -> HostRecords:
+        if isinstance(self.depth, jax.core.Tracer):
+            raise RuntimeError(
+                "a scenario bank's records (scenarios, grid) are host data and cannot be read inside "
+                "jit, vmap or grad: a compiled program is shared by every bank of the same shapes, so "
+                "it must read the pits from the bank's arrays"
+            )
+        return self.records
+
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]:
+        return self._host().scenarios
+
+    @property
+    def grid(self) -> GridSpec:
+        return self._host().grid
+
     def __len__(self) -> int:
-        return len(self.scenarios)
+        return self.depth.shape[0]
 
     def pit(self, index) -> PitShape:
         return PitShape(self.depth[index], self.a_m[index], self.b_m[index], self.rim_fillet)
@@ -327,8 +364,7 @@ def build_bank(scenarios, config: AdhesionConfig = AdhesionConfig()) -> Scenario
         offset[k] = s.mu_base + c
     as32 = lambda name: jnp.asarray([getattr(s, name) for s in scenarios], dtype=jnp.float32)  # noqa: E731
     return ScenarioBank(
-        scenarios=scenarios,
-        grid=grid,
+        records=HostRecords(scenarios, grid),
         mu_base=as32("mu_base"),
         mu_offset=jnp.asarray(offset, dtype=jnp.float32),
         depth=as32("depth"),
