@@ -126,3 +126,19 @@ def test_surface_functions_jit_and_vmap_over_pits():
     pits = PitShape(jnp.array([0.3, 0.6]), jnp.array([3.0, 4.0]), jnp.array([2.0, 3.0]), 0.04)
     f = jax.jit(jax.vmap(lambda p: height(p, jnp.zeros((5, 2)))))
     np.testing.assert_allclose(np.asarray(f(pits))[:, 0], [-0.3, -0.6], rtol=1e-6)
+
+
+def test_height_at_points_is_height_bit_for_bit_at_any_count_of_points():
+    """The host evaluation pads the points to whole blocks; every value is still height's own."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from mudpit.terrain.pit import HOST_POINTS_BLOCK, PitShape, height, height_at_points
+
+    pit = PitShape(depth_m=0.7, a_m=4.1, b_m=3.3)
+    rng = np.random.default_rng(0)
+    for shape in [(1, 2), (37, 2), (61, 83, 2), (HOST_POINTS_BLOCK + 5, 2)]:
+        xy = rng.uniform(-6.0, 6.0, shape)
+        got = height_at_points(pit, xy)
+        assert got.shape == shape[:-1] and got.dtype == np.float32
+        np.testing.assert_array_equal(got, np.asarray(height(pit, jnp.asarray(xy, jnp.float32))))

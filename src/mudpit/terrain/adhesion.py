@@ -130,11 +130,11 @@ def rasterise_perturbation(
     pit: PitShape, noise_seed: int, grid: GridSpec, config: AdhesionConfig = AdhesionConfig()
 ) -> np.ndarray:
     """Delta mu = mu - mu_base on the cells of ``grid``, shape ``grid.shape``, float64 (NumPy)."""
-    from mudpit.terrain.pit import height  # local: keeps this module's JAX use to the lookups
+    from mudpit.terrain.pit import height_at_points  # local: keeps this module's JAX use to the lookups
 
     x, y = grid.cell_centres()
     xx, yy = np.meshgrid(x, y)
-    z = np.asarray(height(pit, jnp.stack([xx, yy], axis=-1)), dtype=np.float64)
+    z = np.asarray(height_at_points(pit, np.stack([xx, yy], axis=-1)), dtype=np.float64)
     grad = gradient_perturbation(z, float(pit.depth_m), config.gradient_amplitude)
     noise = config.noise_amplitude * perlin_noise(noise_seed, x, y, config.noise_frequency_per_m)
     return grad + noise

@@ -104,6 +104,25 @@ def height(pit: PitShape, xy: jax.Array) -> jax.Array:
     return z
 
 
+#: Points per block of :func:`height_at_points`.
+HOST_POINTS_BLOCK = 1 << 16
+
+
+def height_at_points(pit: PitShape, xy: np.ndarray) -> np.ndarray:
+    """:func:`height` at host points ``xy[..., 2]`` (a raster, a path), as NumPy float32.
+
+    Evaluated eagerly on the points padded to a whole number of blocks: eager JAX compiles each of
+    the profile's dozen operations once per array shape, and every bank, figure and path has a shape
+    of its own (measured, 13 shapes and 15 s of compiling in one ``mudpit run``). Padded, the shapes
+    repeat, and each element is computed by the same operations as without the padding, so the values
+    are bit for bit those of ``height`` on the points alone (tested)."""
+    flat = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
+    n = flat.shape[0]
+    padded = np.zeros((max(1, -(-n // HOST_POINTS_BLOCK)) * HOST_POINTS_BLOCK, 2), dtype=np.float32)
+    padded[:n] = flat
+    return np.asarray(height(pit, jnp.asarray(padded)))[:n].reshape(np.shape(xy)[:-1])
+
+
 def gradient(pit: PitShape, xy: jax.Array) -> jax.Array:
     """Analytic surface gradient (dz/dx, dz/dy), shape ``xy.shape``; its norm is Eq. (2)."""
     return height_and_gradient(pit, xy)[1]

@@ -7,13 +7,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
 from mudpit.experiments.store.files import save_figure
 from mudpit.terrain.adhesion import AdhesionConfig, GridSpec, rasterise_perturbation
-from mudpit.terrain.pit import height
+from mudpit.terrain.pit import height_at_points
 from mudpit.terrain.scenarios import Scenario
 
 
@@ -21,7 +20,7 @@ def _pit_raster(scenario: Scenario, config: AdhesionConfig, margin_m: float = 1.
     grid = GridSpec.covering(scenario.a_m + margin_m, scenario.b_m + margin_m, config.cell_m)
     x, y = grid.cell_centres()
     xx, yy = np.meshgrid(x, y)
-    z = np.asarray(height(scenario.pit, jnp.stack([xx, yy], axis=-1)))
+    z = height_at_points(scenario.pit, np.stack([xx, yy], axis=-1))
     dmu = rasterise_perturbation(scenario.pit, scenario.noise_seed, grid, config)
     return xx, yy, z, dmu
 

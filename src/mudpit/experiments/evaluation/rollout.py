@@ -33,7 +33,7 @@ from mudpit.agents.policy import RandomPolicy
 from mudpit.env.functional import ZONES, MudPitEnv, machine_points, reset_to, select_state, step_to
 from mudpit.experiments.store.files import atomic_write_bytes, load_error_text, save_figure
 from mudpit.options import ROLLOUT_POLICIES
-from mudpit.terrain.pit import height
+from mudpit.terrain.pit import height_at_points
 
 #: The class of each of :data:`mudpit.options.ROLLOUT_POLICIES` (the command line's names).
 POLICIES = dict(zip(ROLLOUT_POLICIES, (RandomPolicy, RecoveryHeuristic), strict=True))
@@ -296,11 +296,11 @@ def plot_path_3d(scenario, arrays, path):
     reach = max(scenario.a_m, scenario.b_m) * 1.3
     u = np.linspace(-reach, reach, 81)
     x, y = np.meshgrid(u, u)
-    z = np.asarray(height(scenario.pit, jnp.stack([x, y], -1)))
+    z = height_at_points(scenario.pit, np.stack([x, y], -1))
     norm = mcolors.Normalize(-scenario.depth, 0.0)
     ax.plot_surface(x, y, z, cmap="copper", alpha=0.45, linewidth=0, norm=norm, zorder=1)
     xyz = np.vstack([arrays["start_pos"][None], arrays["drum_pos"]])
-    ground = np.asarray(height(scenario.pit, jnp.asarray(xyz[:, :2])))
+    ground = height_at_points(scenario.pit, xyz[:, :2])
     ax.plot(xyz[:, 0], xyz[:, 1], ground, color="tab:blue", lw=2.0, label="drum path", zorder=3)
     ax.scatter(*xyz[0, :2], ground[0], color="k", s=20, label="start", zorder=4)
     ax.scatter(*xyz[-1, :2], ground[-1], color="tab:red", s=20, label="end", zorder=4)

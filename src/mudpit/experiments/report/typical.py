@@ -21,7 +21,7 @@ from mudpit.experiments.report.sections import bar_groups
 from mudpit.experiments.store.files import atomic_write_text
 from mudpit.experiments.viewer.page import REPLAY_META, write_html
 from mudpit.tables import PAPER_TYPICAL
-from mudpit.terrain.pit import height
+from mudpit.terrain.pit import height_at_points
 from mudpit.terrain.scenarios import TYPICAL_SCENARIOS
 from mudpit.text import number
 
@@ -175,7 +175,6 @@ def _time_series(
 
 
 def _typical_figures(doc: Document, pit: str, number: int, scenario, runs: dict):
-    import jax.numpy as jnp
 
     fig = new_figure((6.4, 5.0))
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
@@ -185,7 +184,7 @@ def _typical_figures(doc: Document, pit: str, number: int, scenario, runs: dict)
     ax.plot_surface(
         x,
         y,
-        np.asarray(height(scenario.pit, jnp.stack([x, y], -1))),
+        height_at_points(scenario.pit, np.stack([x, y], -1)),
         cmap="copper",
         alpha=0.4,
         linewidth=0,
@@ -193,7 +192,7 @@ def _typical_figures(doc: Document, pit: str, number: int, scenario, runs: dict)
     )
     for label, (arrays, _) in runs.items():
         xyz = np.vstack([arrays["start_pos"][None], arrays["drum_pos"]])
-        ground = np.asarray(height(scenario.pit, jnp.asarray(xyz[:, :2])))
+        ground = height_at_points(scenario.pit, xyz[:, :2])
         ax.plot(xyz[:, 0], xyz[:, 1], ground, lw=1.5, label=label, zorder=3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -46,7 +46,7 @@ from mudpit.experiments.store.files import atomic_write_bytes, atomic_write_text
 from mudpit.options import CAMERAS
 from mudpit.tables import DRUM, REAR_WHEEL
 from mudpit.terrain.adhesion import adhesion_at
-from mudpit.terrain.pit import height
+from mudpit.terrain.pit import height_at_points
 from mudpit.terrain.scenarios import build_bank, get_scenario
 from mudpit.vehicle.params import VehicleParams
 
@@ -133,7 +133,7 @@ def terrain_data(scenario_id: str, meta: dict) -> dict:
     reach = max(scenario.a_m, scenario.b_m) + GROUND_MARGIN_M
     u = np.linspace(-reach, reach, TERRAIN_CELLS + 1)
     xy = jnp.asarray(np.stack(np.meshgrid(u, u), axis=-1), jnp.float32)  # [row = y, column = x]
-    z = np.asarray(height(scenario.pit, xy))
+    z = height_at_points(scenario.pit, xy)
     mu = np.asarray(adhesion_at(bank.field(0), xy))
     # height contours: the bowl of a shallow pit hardly shades, its rings show the depth
     contours = contourpy.contour_generator(u, u, z, line_type="Separate")
