@@ -44,6 +44,9 @@ def test_ints_and_floats_are_coerced_and_type_checked():
         ("k_p", float("nan"), r"EnvConfig\.k_p must be in \[0\.0, inf\)"),
         ("rollover_limit_deg", 95.0, r"EnvConfig\.rollover_limit_deg must be in \(0\.0, 90\.0\)"),
         ("t_max", 0, r"EnvConfig\.t_max must be in \[1, inf\)"),
+        ("history_frames", 0, r"EnvConfig\.history_frames must be in \[1, 64\]"),
+        ("history_stride", 0, r"EnvConfig\.history_stride must be in \[1, inf\)"),
+        ("shaping_gamma", 1.5, r"EnvConfig\.shaping_gamma must be in \(0\.0, 1\.0\]"),
     ],
 )
 def test_out_of_range_values_name_field_and_range(field, value, message):
@@ -59,6 +62,7 @@ def test_out_of_range_values_name_field_and_range(field, value, message):
         ("filter_form", "textbook, printed"),
         ("timeout", "terminate, truncate"),
         ("failure_charge", "forfeit, eq26"),
+        ("reward", "ticr, task-climb"),
     ],
 )
 def test_unknown_choice_names_field_and_choices(field, choices):

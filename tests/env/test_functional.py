@@ -17,6 +17,7 @@ from mudpit.env.functional import (
     heading_offsets,
     machine_points,
     make_params,
+    measure,
     reset_to,
     resolve_scenarios,
     step_to,
@@ -368,3 +369,43 @@ def test_a_reset_onto_the_machines_own_map_is_virgin_soil(env, params, jstep):
     assert bool(done)
     assert float(reset.vehicle.soil_epoch) == float(used.vehicle.soil_epoch) + 1
     assert int(reset.reward.step) == 0
+
+
+def test_history_stacks_past_frames_and_a_reset_shows_none_of_the_last_episode(env, params):
+    """Three frames two steps apart through gymnax's auto-reset, with the shaped task reward: each
+    observation holds its own frame and those of 2 and 4 steps before, the first observations of an
+    episode only its reset's frame, and every escape's discounted shaping is -Phi of its start."""
+    cfg = dataclasses.replace(params.config, reward="task-climb", history_frames=3, history_stride=2)
+    p = dataclasses.replace(params, config=cfg)
+    easy = SCENARIOS.index(EASY)
+
+    @jax.jit
+    def rollout(key):
+        obs0, state = reset_to(p, easy)
+
+        def body(s, k):
+            o, s, r, d, info = env.step(k, s, jnp.array([0.3, 1.0]), p)
+            climb = measure(p, s.scenario, s.vehicle, s.sensors).climb_height  # the reset's after an end
+            return s, (o, r, d, info["r_terminal"], info["r_climb_shaping"], s.scenario, climb)
+
+        climb0 = measure(p, state.scenario, state.vehicle, state.sensors).climb_height
+        return obs0, climb0, jax.lax.scan(body, state, jax.random.split(key, 160))[1]
+
+    obs0, climb0, out = rollout(jax.random.PRNGKey(3))
+    obs, reward, done, terminal, shaping, scenario, climb = (np.asarray(x) for x in out)
+    assert env.observation_space(p).shape == (27,) and obs.shape == (160, 27)
+    frames = np.concatenate([np.asarray(obs0)[None], obs]).reshape(161, 3, 9)
+    np.testing.assert_array_equal(frames[0, 1:], frames[0, :1].repeat(2, 0))  # a reset repeats its frame
+    starts = np.concatenate([[0], np.flatnonzero(done) + 1])  # observation index of every reset
+    assert len(starts) >= 2  # the easy pit is left within the rollout and a second episode starts
+    for t in range(1, 161):
+        since = t - starts[starts <= t].max()  # steps since this episode's reset
+        for f in (1, 2):
+            np.testing.assert_array_equal(frames[t, f], frames[max(t - 2 * f, t - since), 0])
+    np.testing.assert_allclose(reward, terminal + shaping, rtol=1e-6, atol=1e-5)
+    # the first episode (from pit `easy`) and the episodes after it, each as far as it ended
+    begin, h0 = 0, float(climb0)
+    for end in np.flatnonzero(done):
+        discounted = np.sum(cfg.shaping_gamma ** np.arange(end - begin + 1) * shaping[begin : end + 1])
+        assert discounted == pytest.approx(-cfg.k_climb * h0, rel=1e-4, abs=1e-3)
+        begin, h0 = end + 1, float(climb[end])

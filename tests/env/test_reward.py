@@ -10,9 +10,11 @@ from mudpit.env.reward import (
     RewardSignals,
     adaptive_speed_limit,
     adhesion_ema,
+    climb_potential,
     exploration_reward,
     failure_forfeit,
     instantaneous_difficulty,
+    potential_shaping,
     progress_reward,
     relative_adhesion,
     reward_init,
@@ -304,6 +306,40 @@ def test_nonfinite_signals_give_a_finite_reward_and_keep_the_memory():
     assert float(state.r_s_prev) == 0.5 and float(state.mu_ema) == pytest.approx(0.4)
     assert int(state.step) == 1
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in (state.r_s_prev, state.d_star, state.m_best))
+
+
+# ---- the shaped task reward beside the TICR -----------------------------------------------------------
+
+
+def test_potential_shaping_by_hand_and_zero_potential_at_the_end():
+    k, gamma = 225.0, 0.99
+    assert float(climb_potential(0.4, k)) == pytest.approx(90.0)
+    # F = gamma Phi(s') - Phi(s): climbing 0.1 -> 0.3 m, then a terminal step (Phi(s') = 0, NaN unread)
+    assert float(potential_shaping(22.5, 67.5, False, gamma)) == pytest.approx(0.99 * 67.5 - 22.5)
+    assert float(potential_shaping(67.5, jnp.nan, True, gamma)) == pytest.approx(-67.5)
+
+
+def test_the_shaped_task_reward_returns_minus_the_start_potential_for_any_climb():
+    """Ng, Harada and Russell (1999): the discounted shaping of a whole episode is -Phi(s_0), whatever
+    the path: here a climb that backs off and retries twice and one that climbs straight, through
+    reward_step itself, whose reward is then the terminal reward plus a shaping the learner cannot farm."""
+    cfg = EnvConfig(reward="task-climb")
+    start = 0.05
+    straight = [0.1, 0.2, 0.3, 0.4]
+    rocking = [0.1, 0.2, 0.05, 0.15, 0.3, 0.1, 0.25, 0.4]
+    for path in (straight, rocking):
+        seq = [dict(climb_height_m=h) for h in path[:-1]] + [dict(climb_height_m=path[-1], success=True)]
+        _, terms = run(cfg, seq, init=dict(climb_height_m=start))
+        shaping = np.array([float(t.climb_shaping) for t in terms])
+        discounted = float(np.sum(cfg.shaping_gamma ** np.arange(len(path)) * shaping))
+        assert discounted == pytest.approx(-cfg.k_climb * start, rel=1e-5)
+        rewards = np.array([float(t.reward) for t in terms])
+        np.testing.assert_allclose(rewards[:-1], shaping[:-1], rtol=1e-6)  # no dense TICR term in it
+        assert rewards[-1] == pytest.approx(cfg.k_term + shaping[-1], rel=1e-6)
+        assert float(terms[-1].total) != pytest.approx(rewards[-1])  # Eq. (27) is still reported apart
+    # the default learner reward is Eq. (27)'s total
+    _, (t,) = run(CFG, [dict(climb_height_m=0.2)])
+    assert float(t.reward) == float(t.total)
 
 
 def test_jit_vmap_over_64_states_matches_single_calls():

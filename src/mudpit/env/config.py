@@ -76,6 +76,8 @@ REWARD_SCALE = 4.5
 
 SUCCESS_MODES = ("rim", "whole_machine")
 OBSERVATION_MODES = ("paper", "extended")
+#: The reward a learner sees (see the field ``reward``).
+REWARD_MODES = ("ticr", "task-climb")
 #: How Eq. (11) is read; see :func:`mudpit.env.actions.filter_command`.
 FILTER_FORMS = ("textbook", "printed")
 #: What reaching T_max means (see the module docstring).
@@ -191,6 +193,25 @@ class EnvConfig:
     rollover_limit_deg: float = 30.0
     success_mode: str = "rim"  # "rim": drum ground point leaves the rim ellipse; "whole_machine": all out
     observation: str = "paper"  # "paper": the 9-D Eq. (7); "extended": adds heading, tilt and slips
+    # Memory the paper's state lacks (docs/beyond.md): the observation is the last ``history_frames``
+    # observations, newest first, ``history_stride`` control steps apart (4 x 5 spans 1.5 s); 1 is
+    # Eq. (7)'s memoryless state. A reset fills the history with its own observation, so nothing of an
+    # earlier episode is ever seen.
+    history_frames: int = 1
+    history_stride: int = 1
+
+    # ---- the reward a learner sees (docs/beyond.md) -----------------------------------------------------
+    # "ticr": Eq. (27). "task-climb": the task alone (Eq. 26's terminal reward, with the failure charge
+    # above) plus potential-based shaping on the climb height (Ng, Harada and Russell 1999),
+    # F = gamma_s Phi(s') - Phi(s), Phi = k_climb * climb height, Phi = 0 at a terminal state: over any
+    # episode the discounted shaping sums to -Phi(s_0) whatever the machine did, so it changes no
+    # policy's ranking, and unlike Eq. (12) it never charges backing off the wall to retry.
+    reward: str = "ticr"
+    # k_climb per metre of climb: a climb of a 1-m pit (the deepest training pits are 0.96 m) is worth
+    # one escape's terminal reward, so the shaping is heard beside k_term
+    k_climb: float = 50.0 * REWARD_SCALE
+    # gamma_s must be the learner's discount for the invariance to hold; a training checks that it is
+    shaping_gamma: float = 0.99
 
     # ---- observation bounds (Section 3.1.1 "theoretical bounds") ----------------------------------------
     # (the articulation bound is the simulator's own stop, VehicleParams.steering.articulation_limit_rad,
@@ -219,6 +240,7 @@ class EnvConfig:
         for name, choices in (
             ("success_mode", SUCCESS_MODES),
             ("observation", OBSERVATION_MODES),
+            ("reward", REWARD_MODES),
             ("filter_form", FILTER_FORMS),
             ("timeout", TIMEOUT_MODES),
             ("failure_charge", FAILURE_CHARGES),
@@ -282,6 +304,11 @@ class EnvConfig:
         return self.k_t_eff + self.k_v * (self.v_min_eff_mps + self.v_max_reverse_mps)
 
     @property
+    def history_length(self) -> int:
+        """Observations the history keeps to stack ``history_frames`` of them ``history_stride`` apart."""
+        return (self.history_frames - 1) * self.history_stride + 1
+
+    @property
     def episode_seconds(self) -> float:
         return self.t_max * self.dt
 
@@ -323,6 +350,10 @@ _RANGES = (
     ("obs_speed_margin", 1.0, math.inf, True, False),
     ("obs_yaw_rate_bound_radps", 0.0, math.inf, False, False),
     ("obs_r_margin_m", 0.0, math.inf, True, False),
+    ("history_frames", 1, 64, True, True),  # 64 frames of 9-15 entries: a network input, not a log
+    ("history_stride", 1, math.inf, True, False),
+    ("k_climb", 0.0, math.inf, True, False),
+    ("shaping_gamma", 0.0, 1.0, False, True),
 )
 
 

@@ -53,7 +53,7 @@ from mudpit.env.mdp import (
     select_state,
     step_to,
 )
-from mudpit.env.observation import observation_dim, observation_low
+from mudpit.env.observation import observation_dim, observation_low, stacked_frames
 from mudpit.env.params import (
     HEADING_SAMPLES,
     EnvParams,
@@ -150,6 +150,8 @@ class MudPitEnv(environment.Environment):
 
     def get_obs(self, state: EnvState, params: EnvParams | None = None, key=None) -> jax.Array:
         params = self.default_params if params is None else params
+        if state.history is not None:  # the observation step and reset returned, from the stack
+            return stacked_frames(state.history, state.history[0], params.config)
         m = measure(params, state.scenario, state.vehicle, state.sensors)
         return observation(params, state.sensors, m)[0]
 
@@ -172,7 +174,8 @@ class MudPitEnv(environment.Environment):
         return spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=jnp.float32)
 
     def observation_space(self, params: EnvParams | None = None) -> spaces.Box:
-        """Eq. (7): six entries in [-1, 1], three in [0, 1] (the extended option adds six in [-1, 1])."""
+        """Eq. (7): six entries in [-1, 1], three in [0, 1] (the extended option adds six in [-1, 1]),
+        once per frame of the history."""
         cfg = self.config if params is None else params.config
         low = jnp.asarray(observation_low(cfg), jnp.float32)
         return spaces.Box(low=low, high=1.0, shape=(observation_dim(cfg),), dtype=jnp.float32)

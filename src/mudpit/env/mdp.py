@@ -12,7 +12,8 @@ One control step (dt = 0.1 s):
    a non-finite simulator state, or on an invalid action (NaN or wrong shape: flagged, never raised, so
    a jitted training loop cannot crash); timeout at T_max, which by default (``timeout="terminate"``)
    terminates the episode as a failure and with ``timeout="truncate"`` truncates it;
-4. the whole TICR reward, Eqs. (12)-(27), and the Eq. (7) observation.
+4. the whole TICR reward, Eqs. (12)-(27) (or the shaped task reward, ``EnvConfig.reward``), and the
+   Eq. (7) observation (with ``EnvConfig.history_frames`` > 1, the last frames stacked, newest first).
 
 ``info["discount"]`` is 0 exactly on terminated steps, so a learner that multiplies by it bootstraps
 where, and only where, the chosen timeout semantics say the episode was cut short.
@@ -29,7 +30,14 @@ import numpy as np
 
 from mudpit.env.actions import action_is_valid, filter_command, map_action
 from mudpit.env.config import EnvConfig
-from mudpit.env.observation import ExtendedInputs, ObservationInputs, build_observation
+from mudpit.env.observation import (
+    ExtendedInputs,
+    ObservationInputs,
+    build_observation,
+    push_frame,
+    stacked_frames,
+    start_history,
+)
 from mudpit.env.params import EnvParams
 from mudpit.env.reward import RewardSignals, RewardState, reward_init, reward_step
 from mudpit.terrain.adhesion import adhesion_at
@@ -55,6 +63,8 @@ class EnvState:
     command: jax.Array  # (2,) filtered commands of Eq. (11): theta~_sw (deg), v~_x (m/s)
     scenario: jax.Array  # () int32, index into EnvParams.bank
     invalid_action: jax.Array  # () bool: the last action was NaN or out of shape (a failure)
+    # (history_length, frame) past observation frames, newest first; None without a history
+    history: jax.Array | None = None
 
     @property
     def time(self) -> jax.Array:
@@ -248,11 +258,18 @@ def reset_to(
     at_rest = Outcome(success=no, failure=no, timeout=no, terminated=no, truncated=no)
     signals = _reward_signals(env_params, scenario, sensors, m, command, at_rest)
     rstate = reward_init(signals, env_params.config)
-    obs, _ = observation(env_params, sensors, m)
+    frame, _ = observation(env_params, sensors, m)
+    history = start_history(frame, env_params.config)
     state = EnvState(
-        vehicle=vs, sensors=sensors, reward=rstate, command=command, scenario=scenario, invalid_action=no
+        vehicle=vs,
+        sensors=sensors,
+        reward=rstate,
+        command=command,
+        scenario=scenario,
+        invalid_action=no,
+        history=history,
     )
-    return obs, state
+    return stacked_frames(history, frame, env_params.config), state
 
 
 def select_state(pred, on_true: EnvState, on_false: EnvState) -> EnvState:
@@ -285,7 +302,9 @@ def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, 
     out = outcome(cfg, m, state.reward.step + 1, valid)
     signals = _reward_signals(env_params, state.scenario, sensors, m, command, out)
     rstate, terms = reward_step(state.reward, signals, cfg)
-    obs, out_of_range = observation(env_params, sensors, m)
+    frame, out_of_range = observation(env_params, sensors, m)
+    history = push_frame(state.history, frame)
+    obs = stacked_frames(history, frame, cfg)
     new_state = EnvState(
         vehicle=vs,
         sensors=sensors,
@@ -293,6 +312,7 @@ def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, 
         command=command,
         scenario=state.scenario,
         invalid_action=~valid,
+        history=history,
     )
     info = {
         # every TICR term (Eqs. 12-27) and the context signals TAMPO reads (D_t, D*_t, r_progress)
@@ -305,6 +325,7 @@ def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, 
         "r_terminal": terms.terminal,
         "r_forfeit": terms.forfeit,  # the early-failure part of r_terminal (not a separate summand)
         "r_total": terms.total,
+        "r_climb_shaping": terms.climb_shaping,
         "d_t": terms.difficulty,
         "d_star": terms.difficulty_smoothed,
         "v_max_adap": terms.v_max_adap,
@@ -339,4 +360,4 @@ def step_to(env_params: EnvParams, state: EnvState, action) -> tuple[jax.Array, 
         # the observation before gymnax's auto-reset replaces it, for bootstrapping truncated episodes
         "final_obs": obs,
     }
-    return obs, new_state, terms.total, info
+    return obs, new_state, terms.reward, info

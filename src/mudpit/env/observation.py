@@ -225,13 +225,42 @@ def observe_extended(
     return _finish(cols, EXTENDED_OBS_LOW)
 
 
-def observation_dim(cfg: EnvConfig) -> int:
+def frame_dim(cfg: EnvConfig) -> int:
+    """Entries of one observation frame: Eq. (7)'s 9, or the extended option's 15."""
     return EXTENDED_OBS_DIM if cfg.observation == "extended" else PAPER_OBS_DIM
+
+
+def observation_dim(cfg: EnvConfig) -> int:
+    """Entries of the observation a policy sees: ``history_frames`` frames."""
+    return frame_dim(cfg) * cfg.history_frames
 
 
 def observation_low(cfg: EnvConfig) -> tuple[float, ...]:
     """Lower bound of every entry of the configured observation (the upper bound is 1 throughout)."""
-    return EXTENDED_OBS_LOW if cfg.observation == "extended" else PAPER_OBS_LOW
+    frame = EXTENDED_OBS_LOW if cfg.observation == "extended" else PAPER_OBS_LOW
+    return frame * cfg.history_frames
+
+
+def start_history(frame: jax.Array, cfg: EnvConfig) -> jax.Array | None:
+    """The history at a reset: ``history_length`` copies of the reset's frame (None without history)."""
+    if cfg.history_frames == 1:
+        return None
+    return jnp.broadcast_to(frame, (cfg.history_length, *frame.shape))
+
+
+def push_frame(history: jax.Array | None, frame: jax.Array) -> jax.Array | None:
+    """The history with ``frame`` in front and its oldest frame dropped (None stays None)."""
+    if history is None:
+        return None
+    return jnp.concatenate([frame[None], history[:-1]], axis=0)
+
+
+def stacked_frames(history: jax.Array | None, frame: jax.Array, cfg: EnvConfig) -> jax.Array:
+    """What the policy sees: ``frame`` alone, or every ``history_stride``-th frame of the history,
+    newest first, in one vector (frame-major: entries 0..k-1 are the newest frame)."""
+    if history is None:
+        return frame
+    return history[:: cfg.history_stride].reshape(-1)
 
 
 def build_observation(

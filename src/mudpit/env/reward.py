@@ -7,7 +7,9 @@ weights and that addition are explained in :mod:`mudpit.env.config`).
 
 Each equation is a small pure function below; :func:`reward_step` composes them and carries every piece
 of per-episode memory in a :class:`RewardState` pytree of fixed-size arrays, so one step jits, vmaps over
-environments and scans over time. The penalty terms carry their sign explicitly (the text extraction of
+environments and scans over time. Beside it, the task reward with potential-based shaping on the
+climb height (:func:`potential_shaping`), which ``EnvConfig.reward = "task-climb"`` gives a learner
+instead (docs/beyond.md). The penalty terms carry their sign explicitly (the text extraction of
 the paper drops minus signs; Eqs. 13, 18 and 19 are described as penalties, so they are <= 0 here).
 """
 
@@ -77,6 +79,8 @@ class RewardTerms:
     terminal: jax.Array  # R_terminal: Eq. (26) plus the forfeit below
     forfeit: jax.Array  # the early-failure forfeit inside ``terminal`` (<= 0; 0 on every other step)
     total: jax.Array  # R_total, Eq. (27)
+    climb_shaping: jax.Array  # gamma_s Phi(s') - Phi(s) on the climb height (computed in both modes)
+    reward: jax.Array  # what the learner sees: ``total`` ("ticr") or terminal + climb_shaping ("task-climb")
     difficulty: jax.Array  # D_t, Eq. (15)
     difficulty_smoothed: jax.Array  # D*_t, Eq. (17)
     v_max_adap: jax.Array  # Eq. (14), m/s
@@ -256,6 +260,31 @@ def total_reward(r_self, r_tae, r_terminal):
     return r_self + r_tae + r_terminal
 
 
+# ---- beside the TICR: the task reward with potential-based shaping -------------------------------------
+
+
+def climb_potential(climb_height_m, k_climb):
+    """Phi(s) = k_climb * climb height: the potential of the shaping below (per metre of climb)."""
+    return k_climb * climb_height_m
+
+
+def potential_shaping(phi, phi_next, terminal, gamma):
+    """F = gamma Phi(s') - Phi(s) with Phi(s') = 0 when s' is terminal (Ng, Harada and Russell 1999).
+
+    Zero at terminal states is what keeps the invariance in an episodic task: the discounted sum over an
+    episode of T steps telescopes to gamma^T Phi(s_T) - Phi(s_0) = -Phi(s_0), the same for every policy
+    from that start, so the optimal policy is unchanged. Where ``terminal`` is True ``phi_next`` is not
+    read (it may be NaN after a diverged step).
+    """
+    return jnp.where(terminal, 0.0, gamma * phi_next) - phi
+
+
+def learner_reward(total, terminal_reward, shaping, cfg: EnvConfig):
+    """The reward a step returns: Eq. (27)'s total, or for ``reward="task-climb"`` the terminal reward
+    (Eq. 26 with the failure charge) plus the climb shaping."""
+    return total if cfg.reward == "ticr" else terminal_reward + shaping
+
+
 # ---- the stateful step ------------------------------------------------------------------------------------
 
 
@@ -339,6 +368,14 @@ def reward_step(rstate: RewardState, s: RewardSignals, cfg: EnvConfig) -> tuple[
     r_forfeit = failure_forfeit(s.failure, cfg.t_max - t, cfg.forfeit_rate).astype(r_progress.dtype)
     r_term = terminal_reward(s.success, s.failure, s.timeout, cfg.k_term).astype(r_progress.dtype) + r_forfeit
     total = total_reward(r_self, r_tae, r_term)
+    ends = jnp.asarray(s.success, bool) | jnp.asarray(s.failure, bool) | jnp.asarray(s.timeout, bool)
+    climb_before = rstate.climb_buf[rstate.step % cfg.t_win]  # step t - 1's slot of the ring
+    shaping = potential_shaping(
+        climb_potential(climb_before, cfg.k_climb),
+        climb_potential(s.climb_height_m, cfg.k_climb),
+        ends,
+        cfg.shaping_gamma,
+    ).astype(r_progress.dtype)
 
     candidate = RewardState(
         r_s_prev=s.r_s,
@@ -365,6 +402,8 @@ def reward_step(rstate: RewardState, s: RewardSignals, cfg: EnvConfig) -> tuple[
         terminal=r_term,
         forfeit=r_forfeit,
         total=total,
+        climb_shaping=shaping,
+        reward=learner_reward(total, r_term, shaping, cfg),
         difficulty=d_t,
         difficulty_smoothed=d_star,
         v_max_adap=v_adap,

@@ -1,6 +1,7 @@
 """Training runs end to end on a tiny budget: the log, resume after a stop, refusal of bad checkpoints,
 one trainer per directory, --set overrides, TensorBoard curves."""
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -211,6 +212,10 @@ def test_set_values_take_the_declared_types_and_shape_the_run_identity(algo, env
     # same ids but other pits is another run)
     run = plan(algo, env_params, (0, 1), EPISODES, CHUNK, "full")
     base = run_description(algo, run, env_params)
+    # a shaped task reward must shape at the learner's discount (Ng et al.'s invariance)
+    shaped = dataclasses.replace(env_params.config, reward="task-climb", shaping_gamma=0.95)
+    with pytest.raises(ValueError, match=r"shaping_gamma = 0\.95 but the learner discounts with gamma = 0\.99"):
+        plan(algo, dataclasses.replace(env_params, config=shaped), (0, 1), EPISODES, CHUNK, "full")
     changed = make_algorithm("tampo", algo.env, **SMALL, **algo_overrides)
     description = run_description(changed, run, env_params)
     assert description["overrides"] == {**SMALL, **algo_overrides, "t_max": T_MAX}

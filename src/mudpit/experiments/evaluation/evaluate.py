@@ -73,7 +73,9 @@ def episode_metrics(traj: dict, depth, dt: float) -> dict[str, jax.Array]:
     return {
         "success": out.escaped,
         "escape_time_s": jnp.where(out.escaped, out.escape_time_s, jnp.nan),
-        "return": jnp.sum(jnp.where(alive, traj["reward"], 0.0), axis=-1),
+        # A.C.R. is the TICR's return (Eq. 27) whatever reward the policy learned from (EnvConfig.reward),
+        # so runs of either reward are compared on one scale; under the default the two are one
+        "return": jnp.sum(jnp.where(alive, traj["r_total"], 0.0), axis=-1),
         "peak_climb_m": out.peak_climb_m,
         "failed": out.failed,
         "steps": steps,

@@ -77,7 +77,22 @@ class RunPlan:
         return math.ceil(self.iterations / self.chunk_iterations)
 
 
+def check_shaping_discount(algo_config, env_config) -> None:
+    """Refuse a shaped task reward whose discount is not the learner's: potential-based shaping leaves
+    the optimal policy unchanged only at the discount the learner optimises (Ng, Harada and Russell
+    1999), so ``EnvConfig.shaping_gamma`` must equal the algorithm's ``gamma``."""
+    gamma = getattr(algo_config, "gamma", None)
+    if env_config.reward == "ticr" or gamma is None or gamma == env_config.shaping_gamma:
+        return
+    raise ValueError(
+        f"reward=task-climb shapes with shaping_gamma = {env_config.shaping_gamma} but the learner "
+        f"discounts with gamma = {gamma}; the shaping keeps the optimal policy only at the learner's "
+        f"discount: --set shaping_gamma={gamma}"
+    )
+
+
 def plan(algo, env_params: EnvParams, seeds, episodes: int, chunk_iterations: int | None, variant: str):
+    check_shaping_discount(algo.config, env_params.config)
     if chunk_iterations is None:
         chunk_iterations = max(1, round(CHUNK_STEPS / algo.steps_per_iteration))
     if chunk_iterations < 1:
