@@ -17,6 +17,8 @@ ALGORITHMS = {
     "ppo": ("mudpit.agents.ppo", "PPO", "PPOConfig"),
     "sac": ("mudpit.agents.sac", "SAC", "SACConfig"),
     "ddpg": ("mudpit.agents.ddpg", "DDPG", "DDPGConfig"),
+    # ours, beyond the paper (docs/beyond.md): PPO started from the recovery heuristic's escapes
+    "student": ("mudpit.agents.student", "Student", "StudentConfig"),
 }
 
 #: The ablations of Section 4.4 as TAMPOConfig overrides (``mudpit train --variant``).

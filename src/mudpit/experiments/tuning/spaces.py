@@ -180,6 +180,15 @@ SPACES: dict[str, tuple[Param, ...]] = {
         Param("alpha_lr", low=1e-4, high=1e-2, log=True, reason="the temperature's Adam rate is unprinted"),
     ),
     "ddpg": _OFF_POLICY_COMMON,
+    # ours (docs/beyond.md): PPO's unprinted choices, and how long the start from the teacher lasts
+    "student": (
+        *_ON_POLICY_COMMON,
+        Param(
+            "bc_epochs",
+            choices=(0, 5, 20, 60),
+            reason="passes of the fit to the teacher's escapes: none (plain PPO) to three times ours",
+        ),
+    ),
 }
 
 

@@ -1,0 +1,161 @@
+"""The student: PPO started from a privileged teacher's escapes (docs/beyond.md, "The teacher").
+
+The recovery heuristic reads the pit (its axes, its depth) and the machine's pose; the student sees only
+the observation a machine's sensors give (Eq. 7, or the extended observation, with or without a
+history). Before its first PPO iteration the student
+
+1. drives the teacher once through every pit of its training bank (the first heading sample, one jitted
+   scan of T_max steps vmapped over the pits, no auto-reset) and keeps the steps of the episodes the
+   teacher escaped: a failed demonstration would teach failing;
+2. fits its actor's mean to the teacher's actions on those steps (behaviour cloning,
+   :func:`behaviour_cloning_loss`) and its critic to their discounted returns under the learner's
+   reward (:func:`discounted_returns`), ``bc_epochs`` passes of Adam;
+3. then learns as PPO does (:class:`~mudpit.agents.ppo.PPO`, unchanged), from that start.
+
+Fitting the critic too is what keeps the first PPO updates from undoing the cloned actor: an untrained
+critic's advantages are noise, and the clipped surrogate follows noise as readily as signal. The actor's
+sigma stays at ``sigma_init``: the teacher acts deterministically, so its actions say nothing of how
+widely to explore around them. Like Lee et al. (Science Robotics 2020) the student never reads what only
+the teacher may: the pit's parameters enter the demonstrations, never the student's inputs (tested).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.ppo import PPO, PPOConfig, PPOState
+from mudpit.agents.training import check_config_ranges
+from mudpit.env.functional import EnvParams, MudPitEnv, reset_to, step_to
+
+#: The teachers a student can learn from (privileged controllers of :mod:`mudpit.agents`).
+TEACHERS = {"heuristic": RecoveryHeuristic}
+
+
+@dataclass(frozen=True)
+class StudentConfig(PPOConfig):
+    """PPO's hyperparameters (Table A2, then ours) and the start from the teacher's escapes."""
+
+    teacher: str = "heuristic"
+    # Passes of the fit over every step of the teacher's episodes (672 fitting pits x T_max = 172k, the
+    # failed episodes' and the steps after an end weighing nothing): 20 passes of 256 are 13k Adam steps
+    # of a small MLP, well under a minute on a CPU; 0 skips the start and leaves plain PPO.
+    bc_epochs: int = 20
+    bc_minibatch_size: int = 256
+    bc_learning_rate: float = 1e-3  # Adam's usual rate for a supervised fit of a small MLP
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"StudentConfig.teacher must be one of {', '.join(TEACHERS)}; got {self.teacher!r}")
+        check_config_ranges(
+            self,
+            positive=("bc_learning_rate",),
+            counts=("bc_minibatch_size",),
+            nonnegative_counts=("bc_epochs",),
+        )
+
+
+def teacher_episodes(env_params: EnvParams, teacher) -> dict:
+    """One episode of ``teacher`` per pit of the bank (heading sample 0): ``obs`` (n, T, d) the
+    observation each action was taken on, ``action`` (n, T, 2), ``reward`` (n, T) the learner's
+    reward, ``alive`` (n, T) the steps the episode took, ``escaped`` (n,)."""
+
+    def episode(scenario):
+        obs, state = reset_to(env_params, scenario)
+
+        def body(carry, _):
+            obs, state, tstate, done = carry
+            action, tstate = teacher.act((), tstate, obs, jax.random.PRNGKey(0), state, env_params)
+            obs_next, state_next, reward, info = step_to(env_params, state, action)
+            record = {"obs": obs, "action": action, "reward": reward, "alive": ~done, "success": info["success"]}
+            ended = done | info["terminated"] | info["truncated"]
+            return (obs_next, state_next, tstate, ended), record
+
+        carry = (obs, state, teacher.init(jax.random.PRNGKey(0)), jnp.bool_(False))
+        _, records = jax.lax.scan(body, carry, None, length=env_params.config.t_max)
+        return records
+
+    records = jax.vmap(episode)(jnp.arange(env_params.n_scenarios))
+    escaped = jnp.any(records.pop("success") & records["alive"], axis=-1)
+    return {**records, "escaped": escaped}
+
+
+def discounted_returns(reward: jax.Array, alive: jax.Array, gamma: float) -> jax.Array:
+    """G_t = sum_k gamma^k r_t+k over the steps the episode took ((..., T) arrays, 0 after its end)."""
+
+    def back(g, x):
+        r, a = x
+        g = jnp.where(a, r + gamma * g, 0.0)
+        return g, g
+
+    _, g = jax.lax.scan(back, jnp.zeros(reward.shape[:-1]), (reward.T, alive.T), reverse=True)
+    return g.T
+
+
+def behaviour_cloning_loss(mean: jax.Array, teacher_action: jax.Array, weight: jax.Array) -> jax.Array:
+    """Mean over the weighted samples of || mean - a_teacher ||^2 (weights 0 or 1: the kept steps)."""
+    return jnp.sum(weight * jnp.sum((mean - teacher_action) ** 2, axis=-1)) / jnp.maximum(weight.sum(), 1.0)
+
+
+@dataclass(frozen=True)
+class Student(PPO):
+    config: StudentConfig = StudentConfig()
+    env: MudPitEnv = dataclasses.field(default_factory=MudPitEnv, compare=False)
+    name: str = "student"
+
+    def init(self, key: jax.Array, env_params: EnvParams) -> PPOState:
+        k_init, k_bc = jax.random.split(key)
+        ts = super().init(k_init, env_params)
+        params = self._pretrain(ts.params, self.demonstrations(env_params), k_bc)
+        return dataclasses.replace(ts, params=params, opt=self._optimiser().init(params))
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def demonstrations(self, env_params: EnvParams) -> dict:
+        """The teacher's episodes as flat samples: ``obs``, ``action``, ``return`` and ``weight`` (1 on
+        the steps of an escaped episode, 0 elsewhere)."""
+        ep = teacher_episodes(env_params, TEACHERS[self.config.teacher]())
+        weight = ep["alive"] & ep["escaped"][:, None]
+        flat = lambda x: x.reshape((-1, *x.shape[2:]))  # noqa: E731
+        returns = discounted_returns(ep["reward"], ep["alive"], self.config.gamma)
+        return {
+            "obs": flat(ep["obs"]),
+            "action": flat(ep["action"]),
+            "return": flat(returns),
+            "weight": flat(weight).astype(jnp.float32),
+        }
+
+    def _pretrain_loss(self, params, mb: dict):
+        mean, _ = self.actor.apply(params["actor"], mb["obs"])
+        bc = behaviour_cloning_loss(mean, mb["action"], mb["weight"])
+        value_error = (mb["return"] - self._value(params, mb["obs"])) ** 2
+        value = jnp.sum(mb["weight"] * value_error) / jnp.maximum(mb["weight"].sum(), 1.0)
+        return bc + self.config.vf_coef * value, jnp.stack([bc, value])
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def _pretrain(self, params: dict, demos: dict, key: jax.Array) -> dict:
+        """Behaviour cloning and the critic's fit on the teacher's escapes (module docstring)."""
+        c = self.config
+        n = demos["obs"].shape[0]
+        n_mb = max(1, n // c.bc_minibatch_size)
+        tx = optax.adam(c.bc_learning_rate)
+
+        def grad_step(carry, mb):
+            params, opt = carry
+            grads, _ = jax.grad(self._pretrain_loss, has_aux=True)(params, mb)
+            updates, opt = tx.update(grads, opt, params)
+            return (optax.apply_updates(params, updates), opt), None
+
+        def epoch(carry, k):
+            perm = jax.random.permutation(k, n)[: n_mb * c.bc_minibatch_size]
+            mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, -1, *x.shape[1:])), demos)
+            return jax.lax.scan(grad_step, carry, mbs)[0], None
+
+        (params, _), _ = jax.lax.scan(epoch, (params, tx.init(params)), jax.random.split(key, c.bc_epochs))
+        return params
