@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 from mudpit.options import ALGORITHMS, TAMPO_VARIANTS
@@ -14,6 +15,8 @@ def _cmd_tune(args) -> int:
     from mudpit.experiments.store.files import writable_directory
 
     out = writable_directory(args.out, "study directory (--out)")  # before JAX loads
+    from mudpit.agents.registry import default_config
+    from mudpit.env.config import EnvConfig
     from mudpit.experiments.training.budget import check_episodes, parse_seeds
     from mudpit.experiments.training.overrides import parse_overrides
     from mudpit.experiments.tuning import spaces, study
@@ -29,6 +32,10 @@ def _cmd_tune(args) -> int:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     check_episodes(args.episodes)
     algo_fixed, env_fixed = parse_overrides(args.overrides, args.algo, args.variant)
+    # checked here, by the configs' own rules, so that a bad value is one line from this process and not
+    # one from each of the --jobs workers
+    EnvConfig.from_dict({**EnvConfig().to_dict(), **env_fixed})
+    dataclasses.replace(default_config(args.algo, args.variant), **algo_fixed)
     fixed = {"algo": algo_fixed, "env": env_fixed}
     if args.space:
         space = spaces.read_space(args.space, args.algo, args.variant, algo_fixed)

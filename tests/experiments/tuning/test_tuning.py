@@ -181,6 +181,9 @@ def test_a_bad_space_is_refused_naming_the_problem(space, words):
     [
         (["--set", "bogus=1"], "unknown --set key 'bogus'"),
         (["--set", "epochs=3"], "searched by the study's space"),
+        # a value the config refuses: refused here, not once by each worker
+        (["--set", "reward=bogus"], "EnvConfig.reward must be one of ticr, task-climb"),
+        (["--set", "gamma=2"], "TAMPOConfig.gamma must be in [0, 1]"),
         (["--seeds", "0,100"], "seeds 0-4 are the reproduction's"),
         (["--trials", "0"], "--trials must be >= 1"),
         (["--space", "SPACE"], "not valid JSON"),
