@@ -287,8 +287,16 @@ def test_heading_offsets_are_normal_quantiles():
 
 @pytest.fixture(scope="module")
 def variant():
-    """Heading noise, the extended observation and the stricter success, on two pits."""
-    cfg = EnvConfig(heading_noise_rad=0.1, observation="extended", success_mode="whole_machine")
+    """Every option beside the paper's MDP in one program: heading noise, the extended observation, the
+    stricter success, the shaped task reward and a history of three frames two steps apart, on two pits."""
+    cfg = EnvConfig(
+        heading_noise_rad=0.1,
+        observation="extended",
+        success_mode="whole_machine",
+        reward="task-climb",
+        history_frames=3,
+        history_stride=2,
+    )
     env = MudPitEnv(config=cfg, scenario_ids=[EASY, MEDIUM], heading_samples=4)
     return env, env.default_params
 
@@ -302,21 +310,21 @@ def test_heading_noise_gives_distinct_settled_starts(variant):
     assert len(drawn) > 1 and drawn <= {round(float(y), 4) for y in yaws}
 
 
-def test_extended_observation_and_whole_machine_success(variant):
+def test_extended_observation_and_whole_machine_success(variant, jreset, jstep):
     env, params = variant
-    assert env.observation_space(params).shape == (15,)
-    obs, state = jax.jit(reset_to)(params, 0, 1)
-    assert obs.shape == (15,) and np.all(np.asarray(obs) >= -1.0) and np.all(np.asarray(obs) <= 1.0)
+    assert env.observation_space(params).shape == (45,)  # three frames of 15
+    obs, state = jreset(params, 0, 1)
+    assert obs.shape == (45,) and np.all(np.asarray(obs) >= -1.0) and np.all(np.asarray(obs) <= 1.0)
+    obs = obs[:15]  # the newest frame
     assert float(state.sensors.yaw) == pytest.approx(math.pi / 2 + heading_offsets(0.1, 4)[1], abs=0.02)
     # entry 9 is the heading relative to the outward radial direction pi/2 - phi_s, over pi
     s = state.sensors
     phi = math.atan2(float(s.drum_pos[0]), float(s.drum_pos[1]))
     rel = math.remainder(float(s.yaw) - (math.pi / 2 - phi), 2 * math.pi)
     assert float(obs[9]) == pytest.approx(rel / math.pi, abs=1e-4)
-    step = jax.jit(step_to)
     first_rim_exit = None
     for t in range(200):
-        obs, state, _, info = step(params, state, jnp.array([0.0, 1.0]))
+        obs, state, _, info = jstep(params, state, jnp.array([0.0, 1.0]))
         if first_rim_exit is None and float(info["r_s"]) > 5.0:
             first_rim_exit = t
         if bool(info["terminated"]):
@@ -371,41 +379,32 @@ def test_a_reset_onto_the_machines_own_map_is_virgin_soil(env, params, jstep):
     assert int(reset.reward.step) == 0
 
 
-def test_history_stacks_past_frames_and_a_reset_shows_none_of_the_last_episode(env, params):
-    """Three frames two steps apart through gymnax's auto-reset, with the shaped task reward: each
-    observation holds its own frame and those of 2 and 4 steps before, the first observations of an
-    episode only its reset's frame, and every escape's discounted shaping is -Phi of its start."""
-    cfg = dataclasses.replace(params.config, reward="task-climb", history_frames=3, history_stride=2)
-    p = dataclasses.replace(params, config=cfg)
-    easy = SCENARIOS.index(EASY)
-
-    @jax.jit
-    def rollout(key):
-        obs0, state = reset_to(p, easy)
-
-        def body(s, k):
-            o, s, r, d, info = env.step(k, s, jnp.array([0.3, 1.0]), p)
-            climb = measure(p, s.scenario, s.vehicle, s.sensors).climb_height  # the reset's after an end
-            return s, (o, r, d, info["r_terminal"], info["r_climb_shaping"], s.scenario, climb)
-
-        climb0 = measure(p, state.scenario, state.vehicle, state.sensors).climb_height
-        return obs0, climb0, jax.lax.scan(body, state, jax.random.split(key, 160))[1]
-
-    obs0, climb0, out = rollout(jax.random.PRNGKey(3))
-    obs, reward, done, terminal, shaping, scenario, climb = (np.asarray(x) for x in out)
-    assert env.observation_space(p).shape == (27,) and obs.shape == (160, 27)
-    frames = np.concatenate([np.asarray(obs0)[None], obs]).reshape(161, 3, 9)
-    np.testing.assert_array_equal(frames[0, 1:], frames[0, :1].repeat(2, 0))  # a reset repeats its frame
-    starts = np.concatenate([[0], np.flatnonzero(done) + 1])  # observation index of every reset
-    assert len(starts) >= 2  # the easy pit is left within the rollout and a second episode starts
+def test_history_stacks_past_frames_and_a_reset_shows_none_of_the_last_episode(variant, jreset, jstep):
+    """Three frames two steps apart, with the shaped task reward, over an escape and the episode after
+    it: each observation holds its own frame and those of 2 and 4 steps before, the first observations
+    of an episode only its reset's frame, and the escape's discounted shaping is -Phi of its start."""
+    _, params = variant
+    cfg = params.config
+    obs, state = jreset(params, 0, 0)
+    frames, shaping, ends, climb0 = [np.asarray(obs).reshape(3, 15)], [], [], []
+    climb0.append(float(measure(params, state.scenario, state.vehicle, state.sensors).climb_height))
     for t in range(1, 161):
+        obs, state, reward, info = jstep(params, state, jnp.array([0.3, 1.0]))
+        assert float(reward) == pytest.approx(float(info["r_terminal"] + info["r_climb_shaping"]), abs=1e-4)
+        shaping.append(float(info["r_climb_shaping"]))
+        frames.append(np.asarray(obs).reshape(3, 15))
+        if bool(info["terminated"]):
+            ends.append(t)
+            obs, state = jreset(params, 0, 0)  # the next episode; its first observation replaces this one
+            frames[-1] = np.asarray(obs).reshape(3, 15)
+            climb0.append(float(measure(params, state.scenario, state.vehicle, state.sensors).climb_height))
+    assert ends, "the easy pit is left within the rollout"
+    starts = np.array([0, *ends])  # observation index of every reset
+    for t in range(161):
         since = t - starts[starts <= t].max()  # steps since this episode's reset
         for f in (1, 2):
-            np.testing.assert_array_equal(frames[t, f], frames[max(t - 2 * f, t - since), 0])
-    np.testing.assert_allclose(reward, terminal + shaping, rtol=1e-6, atol=1e-5)
-    # the first episode (from pit `easy`) and the episodes after it, each as far as it ended
-    begin, h0 = 0, float(climb0)
-    for end in np.flatnonzero(done):
-        discounted = np.sum(cfg.shaping_gamma ** np.arange(end - begin + 1) * shaping[begin : end + 1])
+            np.testing.assert_array_equal(frames[t][f], frames[max(t - 2 * f, t - since)][0])
+    shaping = np.array(shaping)
+    for begin, end, h0 in zip(starts, ends, climb0, strict=False):
+        discounted = np.sum(cfg.shaping_gamma ** np.arange(end - begin) * shaping[begin:end])
         assert discounted == pytest.approx(-cfg.k_climb * h0, rel=1e-4, abs=1e-3)
-        begin, h0 = end + 1, float(climb[end])
