@@ -30,7 +30,7 @@ def test_discounted_returns_and_cloning_loss_by_hand():
 
 
 def test_bad_config_is_refused():
-    with pytest.raises(ValueError, match="StudentConfig.teacher must be one of heuristic"):
+    with pytest.raises(ValueError, match=r"StudentConfig\.teacher must be one of heuristic"):
         StudentConfig(teacher="planner9")
     with pytest.raises(ValueError, match="bc_epochs"):
         StudentConfig(bc_epochs=-1)
@@ -48,7 +48,7 @@ def test_demonstrations_are_the_teachers_escapes_step_for_step(student):
     """The teacher driven by the evaluation's own rollout gives the same actions, and only the steps of
     the episodes it escaped weigh: the easy pit's, not the hard one's (the heuristic leaves it in no
     attempt within T_max)."""
-    algo, params, demos = student
+    _, params, demos = student
     traj = run_episodes(params, RecoveryHeuristic(), (), jax.random.PRNGKey(0), jnp.arange(2))
     t_max = params.config.t_max
     escaped = np.asarray(traj["success"]).any(axis=1)

@@ -20,7 +20,6 @@ from mudpit.env.functional import (
     measure,
     reset_to,
     resolve_scenarios,
-    step_to,
 )
 from mudpit.vehicle.geometry import vehicle_geometry
 from mudpit.vehicle.params import VehicleParams

@@ -53,7 +53,9 @@ class StudentConfig(PPOConfig):
     def __post_init__(self):
         super().__post_init__()
         if self.teacher not in TEACHERS:
-            raise ValueError(f"StudentConfig.teacher must be one of {', '.join(TEACHERS)}; got {self.teacher!r}")
+            raise ValueError(
+                f"StudentConfig.teacher must be one of {', '.join(TEACHERS)}; got {self.teacher!r}"
+            )
         check_config_ranges(
             self,
             positive=("bc_learning_rate",),
@@ -74,7 +76,13 @@ def teacher_episodes(env_params: EnvParams, teacher) -> dict:
             obs, state, tstate, done = carry
             action, tstate = teacher.act((), tstate, obs, jax.random.PRNGKey(0), state, env_params)
             obs_next, state_next, reward, info = step_to(env_params, state, action)
-            record = {"obs": obs, "action": action, "reward": reward, "alive": ~done, "success": info["success"]}
+            record = {
+                "obs": obs,
+                "action": action,
+                "reward": reward,
+                "alive": ~done,
+                "success": info["success"],
+            }
             ended = done | info["terminated"] | info["truncated"]
             return (obs_next, state_next, tstate, ended), record
 

@@ -19,6 +19,7 @@ def _cmd_tune(args) -> int:
     from mudpit.env.config import EnvConfig
     from mudpit.experiments.training.budget import check_episodes, parse_seeds
     from mudpit.experiments.training.overrides import parse_overrides
+    from mudpit.experiments.training.presets import apply_preset, read_preset
     from mudpit.experiments.tuning import spaces, study
 
     seeds = parse_seeds(args.seeds)
@@ -32,6 +33,11 @@ def _cmd_tune(args) -> int:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     check_episodes(args.episodes)
     algo_fixed, env_fixed = parse_overrides(args.overrides, args.algo, args.variant)
+    from_preset = set()
+    if args.preset:  # fixed as --set items are, and no longer searched
+        preset = read_preset(args.preset, args.algo)
+        algo_fixed, env_fixed = apply_preset(preset, algo_fixed, env_fixed)
+        from_preset = set(preset.get("overrides", {}))
     # checked here, by the configs' own rules, so that a bad value is one line from this process and not
     # one from each of the --jobs workers
     EnvConfig.from_dict({**EnvConfig().to_dict(), **env_fixed})
@@ -40,8 +46,8 @@ def _cmd_tune(args) -> int:
     if args.space:
         space = spaces.read_space(args.space, args.algo, args.variant, algo_fixed)
     else:
-        space = spaces.space_of(args.algo)
-        clash = sorted({p.name for p in space} & set(algo_fixed))
+        space = tuple(p for p in spaces.space_of(args.algo) if not spaces.fixed_by(p.name, from_preset))
+        clash = sorted(p.name for p in space if spaces.fixed_by(p.name, algo_fixed))
         if clash:
             raise ValueError(
                 f"--set {', '.join(clash)}: searched by the study's space; fix them with --space FILE"
@@ -91,6 +97,11 @@ def add_tune(sub) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="fix a config field for every trial, as mudpit train --set (repeatable)",
+    )
+    tune.add_argument(
+        "--preset",
+        help="fix a preset's fields for every trial (as mudpit train --preset) and search the rest of the "
+        "space; with --trials 1, the preset's score on the validation pits",
     )
     tune.add_argument("--space", help="a search space JSON file in place of the algorithm's own")
     tune.add_argument("--no-prune", action="store_true", help="train every trial to its whole budget")

@@ -214,7 +214,9 @@ def test_set_values_take_the_declared_types_and_shape_the_run_identity(algo, env
     base = run_description(algo, run, env_params)
     # a shaped task reward must shape at the learner's discount (Ng et al.'s invariance)
     shaped = dataclasses.replace(env_params.config, reward="task-climb", shaping_gamma=0.95)
-    with pytest.raises(ValueError, match=r"shaping_gamma = 0\.95 but the learner discounts with gamma = 0\.99"):
+    with pytest.raises(
+        ValueError, match=r"shaping_gamma = 0\.95 but the learner discounts with gamma = 0\.99"
+    ):
         plan(algo, dataclasses.replace(env_params, config=shaped), (0, 1), EPISODES, CHUNK, "full")
     changed = make_algorithm("tampo", algo.env, **SMALL, **algo_overrides)
     description = run_description(changed, run, env_params)

@@ -184,6 +184,8 @@ def test_a_bad_space_is_refused_naming_the_problem(space, words):
         # a value the config refuses: refused here, not once by each worker
         (["--set", "reward=bogus"], "EnvConfig.reward must be one of ticr, task-climb"),
         (["--set", "gamma=2"], "TAMPOConfig.gamma must be in [0, 1]"),
+        (["--set", "alpha_0=0.1"], "alpha_scale: searched by the study's space"),
+        (["--preset", "nope"], "no such file, nor a preset of tampo so named"),
         (["--seeds", "0,100"], "seeds 0-4 are the reproduction's"),
         (["--trials", "0"], "--trials must be >= 1"),
         (["--space", "SPACE"], "not valid JSON"),
@@ -195,6 +197,41 @@ def test_bad_tune_input_is_one_line_and_exit_2(tmp_path, capsys, argv, words):
     assert main(["tune", "--algo", "tampo", "--out", str(tmp_path / "study"), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
+
+
+def test_a_preset_is_fixed_for_every_trial_and_the_study_searches_the_rest(tmp_path, monkeypatch, capsys):
+    """TAMPO's tuned preset fixes every field of its space (alpha_scale through alpha_0 and alpha_min),
+    so `mudpit tune --preset tuned --trials 1` scores the preset itself; --set beside it adds to it, and
+    a key given by both is refused in one line."""
+    opened = []
+
+    def capture(spec, storage):
+        opened.append(spec)
+        raise ValueError("captured")
+
+    monkeypatch.setattr(study, "open_study", capture)
+    out = str(tmp_path / "study")
+    assert (
+        main(["tune", "--algo", "tampo", "--out", out, "--preset", "tuned", "--set", "reward=task-climb"])
+        == 2
+    )
+    (spec,) = opened
+    assert (
+        spec.space == ()
+        and spec.fixed["algo"]["epochs"] == 10
+        and spec.fixed["env"] == {"reward": "task-climb"}
+    )
+    assert main(["tune", "--algo", "ppo", "--out", out, "--preset", "tuned"]) == 2
+    assert {p.name for p in opened[-1].space} == {p.name for p in spaces.space_of("ppo")} - {
+        "num_envs",
+        "rollout_steps",
+        "max_grad_norm",
+        "sigma_init",
+    }
+    capsys.readouterr()
+    assert main(["tune", "--algo", "tampo", "--out", out, "--preset", "tuned", "--set", "epochs=3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "also set by the preset" in err
 
 
 def test_a_study_refuses_a_command_that_differs_from_the_one_it_was_made_with(tmp_path):

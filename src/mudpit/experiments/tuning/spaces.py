@@ -246,6 +246,12 @@ def read_space(path, algorithm: str, variant: str, fixed: dict) -> tuple[Param, 
     return space_from_json(data, algorithm, variant, fixed, str(path))
 
 
+def fixed_by(name: str, fixed) -> bool:
+    """Whether the overrides ``fixed`` (field names) settle the space's parameter ``name``: the field
+    itself, or for TAMPO's ``alpha_scale`` either of the two temperatures it scales."""
+    return name in fixed or (name == ALPHA_SCALE and bool({"alpha_0", "alpha_min"} & set(fixed)))
+
+
 def space_from_json(data: dict, algorithm: str, variant: str, fixed: dict, where: str = "--space"):
     valid = {f.name for f in dataclasses.fields(default_config(algorithm, variant))}
     valid |= {ALPHA_SCALE} if algorithm == "tampo" else set()
@@ -255,7 +261,7 @@ def space_from_json(data: dict, algorithm: str, variant: str, fixed: dict, where
             raise ValueError(
                 f"{where}: {name!r} is not a field of {algorithm}'s config; valid: {', '.join(sorted(valid))}"
             )
-        if name in fixed or (name == ALPHA_SCALE and {"alpha_0", "alpha_min"} & set(fixed)):
+        if fixed_by(name, fixed):
             raise ValueError(f"{where}: {name} is both fixed by --set and searched; give it in one place")
         keys = {"choices", "low", "high", "log", "int", "reason"}
         if not isinstance(spec, dict) or set(spec) - keys:

@@ -40,8 +40,9 @@ def importances(study) -> dict[str, float] | None:
     import optuna
     from optuna.trial import TrialState
 
-    if sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False)) < 4:
-        return None
+    trials = study.get_trials(deepcopy=False)
+    if sum(t.state == TrialState.COMPLETE for t in trials) < 4 or not any(t.params for t in trials):
+        return None  # too few, or nothing searched (a preset's score: mudpit tune --preset --trials 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # PED-ANOVA is marked experimental
         evaluator = optuna.importance.PedAnovaImportanceEvaluator()
