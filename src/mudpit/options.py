@@ -21,6 +21,10 @@ ALGORITHMS = {
     "student": ("mudpit.agents.student", "Student", "StudentConfig"),
 }
 
+#: An algorithm built on another takes that one's presets (``mudpit train --preset``) where it has none of
+#: its own: the student is PPO with a start, so PPO's tuned setting is a setting of the student's.
+PRESET_BASES = {"student": "ppo"}
+
 #: The ablations of Section 4.4 as TAMPOConfig overrides (``mudpit train --variant``).
 TAMPO_VARIANTS: dict[str, dict] = {
     "full": {},

@@ -39,6 +39,13 @@ def test_a_preset_that_does_not_fit_is_refused(tmp_path, record, words):
         read_preset(_write(tmp_path, record), "tampo")
 
 
+def test_the_student_takes_ppos_presets_and_no_others(tmp_path):
+    """The student is PPO with a start: PPO's tuned preset is one of its settings."""
+    assert read_preset("tuned", "student") == read_preset("tuned", "ppo")
+    with pytest.raises(ValueError, match="a preset for 'sac', not for student"):
+        read_preset(_write(tmp_path, preset_record("sac", {}, {})), "student")
+
+
 def test_an_unknown_preset_name_says_where_tuned_presets_come_from(tmp_path, capsys):
     code = main(
         ["train", "--algo", "tampo", "--preset", "nosuch", "--episodes", "1", "--out", str(tmp_path / "r")]

@@ -3,9 +3,10 @@
 A preset is a JSON object: ``algorithm``, ``overrides`` (algorithm config fields and their values),
 ``env_overrides`` (EnvConfig fields), and where it came from (``study``, ``trial``,
 ``validation_score``, ``commit``). ``NAME`` is looked up as ``mudpit/data/presets/ALGORITHM-NAME.json``
-(shipped with the package); anything that names a file is read as one. The items apply as ``--set``
-items would; a key given both by the preset and by ``--set`` is refused, so no value is silently
-replaced.
+(shipped with the package), or as the preset of the algorithm it is built on
+(:data:`mudpit.options.PRESET_BASES`: the student takes PPO's); anything that names a file is read as
+one. The items apply as ``--set`` items would; a key given both by the preset and by ``--set`` is
+refused, so no value is silently replaced.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from __future__ import annotations
 import json
 from importlib import resources
 from pathlib import Path
+
+from mudpit.options import PRESET_BASES
 
 PRESET_FORMAT = 1
 
@@ -41,10 +44,14 @@ def shipped_presets(algorithm: str) -> list[str]:
 def read_preset(name: str, algorithm: str) -> dict:
     """The preset ``name`` (shipped) or the file ``name``, checked to be one for ``algorithm``."""
     path = Path(name)
+    takes = (algorithm, *([PRESET_BASES[algorithm]] if algorithm in PRESET_BASES else []))
     if not path.is_file():
-        shipped = resources.files("mudpit") / "data" / "presets" / f"{algorithm}-{name}.json"
-        if not shipped.is_file():
-            known = ", ".join(shipped_presets(algorithm)) or "none yet"
+        folder = resources.files("mudpit") / "data" / "presets"
+        shipped = next(
+            (folder / f"{a}-{name}.json" for a in takes if (folder / f"{a}-{name}.json").is_file()), None
+        )
+        if shipped is None:
+            known = ", ".join(sorted({n for a in takes for n in shipped_presets(a)})) or "none yet"
             raise ValueError(
                 f"--preset {name}: no such file, nor a preset of {algorithm} so named (shipped: {known}); "
                 "the tuned presets come from the studies of docs/tuning.md, and `mudpit tune ... --summary` "
@@ -59,7 +66,7 @@ def read_preset(name: str, algorithm: str) -> dict:
         raise ValueError(
             f"--preset {path} is not a preset of format {PRESET_FORMAT} (see mudpit/data/presets)"
         )
-    if preset.get("algorithm") != algorithm:
+    if preset.get("algorithm") not in takes:
         raise ValueError(f"--preset {path} is a preset for {preset.get('algorithm')!r}, not for {algorithm}")
     for key in ("overrides", "env_overrides"):
         if not isinstance(preset.get(key, {}), dict):
