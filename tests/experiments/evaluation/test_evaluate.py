@@ -67,7 +67,9 @@ def synthetic_records():
         "climb_height": np.array(
             [[0.1, 0.3, 0.5, 0.5, 0.5], [0.1, 0.2, 0.4, 0.3, 0.2], [0.1, 0.2, 9.0, 9, 9]]
         ),
-        "reward": np.array([[1.0, 2, 3, 100, 100], [-1, -1, -1, -1, -1], [0.5, -10, 100, 100, 100]]),
+        # Eq. (27)'s total, which A.C.R. sums; the learner's reward may be another (reward=task-climb)
+        "r_total": np.array([[1.0, 2, 3, 100, 100], [-1, -1, -1, -1, -1], [0.5, -10, 100, 100, 100]]),
+        "reward": np.full((3, 5), 7.0),
         "mu_point": np.array([[0.5, 0.6, 0.7, 0, 0], [0.4, 0.4, 0.4, 0.4, 0.4], [0.3, 0.5, 0, 0, 0]]),
         "adhesion_zone": np.array([[0, 1, 2, 2, 2], [0, 0, 0, 1, 2], [1, 1, 0, 0, 0]]),
     }
