@@ -150,7 +150,7 @@ class MudPitEnv(environment.Environment):
 
     def get_obs(self, state: EnvState, params: EnvParams | None = None, key=None) -> jax.Array:
         params = self.default_params if params is None else params
-        if state.history is not None:  # the observation step and reset returned, from the stack
+        if state.history is not None:  # the stacked observation that step and reset returned
             return stacked_frames(state.history, state.history[0], params.config)
         m = measure(params, state.scenario, state.vehicle, state.sensors)
         return observation(params, state.sensors, m)[0]
