@@ -107,9 +107,14 @@ def discounted_returns(reward: jax.Array, alive: jax.Array, gamma: float) -> jax
     return g.T
 
 
+def weighted_mean(x: jax.Array, weight: jax.Array) -> jax.Array:
+    """Mean of ``x`` over the samples of weight 1 (weights 0 or 1: the kept steps); 0 when none is kept."""
+    return jnp.sum(weight * x) / jnp.maximum(weight.sum(), 1.0)
+
+
 def behaviour_cloning_loss(mean: jax.Array, teacher_action: jax.Array, weight: jax.Array) -> jax.Array:
-    """Mean over the weighted samples of || mean - a_teacher ||^2 (weights 0 or 1: the kept steps)."""
-    return jnp.sum(weight * jnp.sum((mean - teacher_action) ** 2, axis=-1)) / jnp.maximum(weight.sum(), 1.0)
+    """Mean over the weighted samples of || mean - a_teacher ||^2."""
+    return weighted_mean(jnp.sum((mean - teacher_action) ** 2, axis=-1), weight)
 
 
 @dataclass(frozen=True)
@@ -142,8 +147,7 @@ class Student(PPO):
     def _pretrain_loss(self, params, mb: dict):
         mean, _ = self.actor.apply(params["actor"], mb["obs"])
         bc = behaviour_cloning_loss(mean, mb["action"], mb["weight"])
-        value_error = (mb["return"] - self._value(params, mb["obs"])) ** 2
-        value = jnp.sum(mb["weight"] * value_error) / jnp.maximum(mb["weight"].sum(), 1.0)
+        value = weighted_mean((mb["return"] - self._value(params, mb["obs"])) ** 2, mb["weight"])
         return bc + self.config.vf_coef * value, jnp.stack([bc, value])
 
     @functools.partial(jax.jit, static_argnums=0)
