@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from mudpit.agents.heuristic import RecoveryHeuristic
+from mudpit.agents.ppo import PPO
 from mudpit.agents.registry import make_algorithm
-from mudpit.agents.student import StudentConfig, behaviour_cloning_loss, discounted_returns
+from mudpit.agents.student import (
+    StudentConfig,
+    behaviour_cloning_loss,
+    discounted_returns,
+    kept_steps,
+)
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.rollout import run_episodes
 from tests.helpers import EASY, HARD
@@ -34,6 +40,10 @@ def test_bad_config_is_refused():
         StudentConfig(teacher="planner9")
     with pytest.raises(ValueError, match="bc_epochs"):
         StudentConfig(bc_epochs=-1)
+    with pytest.raises(ValueError, match="bc_coef"):
+        StudentConfig(bc_coef=-0.1)
+    with pytest.raises(ValueError, match="bc_half_life_steps"):
+        StudentConfig(bc_half_life_steps=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -77,3 +87,61 @@ def test_the_start_is_nearer_the_teacher_than_ppos_and_the_policy_needs_no_pit(s
     obs = demos["obs"][:3]
     action, _ = jax.vmap(lambda o: algo.policy.act(algo.policy_params(ts), (), o, None, None, None))(obs)
     assert action.shape == (3, 2) and bool(jnp.all(jnp.isfinite(action)))
+
+
+def test_the_cloning_term_in_ppos_loss_by_hand(student):
+    """DAPG's decaying term: the student's loss is PPO's plus bc_coef 2^(-steps/half-life) times the
+    cloning loss of the demonstrations in the minibatch, and it logs that cloning loss."""
+    algo, params, demos = student
+    ts = algo.init(jax.random.PRNGKey(0), params)
+    # only the escaped steps are kept, each of weight 1
+    kept = ts.demos
+    assert kept["obs"].shape[0] == int(np.asarray(demos["weight"]).sum())
+    assert bool(jnp.all(kept["weight"] == 1.0))
+    none = kept_steps({**demos, "weight": jnp.zeros_like(demos["weight"])})
+    assert none["obs"].shape[0] == 1 and float(none["weight"][0]) == 0.0
+    coached = make_algorithm("student", algo.env, **{**SMALL, "bc_coef": 2.0, "bc_half_life_steps": 1000.0})
+    assert float(coached.cloning_weight(jnp.int32(0))) == pytest.approx(2.0)
+    assert float(coached.cloning_weight(jnp.int32(2000))) == pytest.approx(0.5)
+    n = 8
+    mb = {
+        "obs": kept["obs"][:n],
+        "action": kept["action"][:n],
+        "log_prob": jnp.zeros(n),
+        "advantage": jnp.linspace(-1.0, 1.0, n),
+        "return": jnp.ones(n),
+        **coached._extra_samples(ts, n, jax.random.PRNGKey(1)),
+    }
+    ppo_total, _ = PPO._loss(coached, ts.params, mb)
+    total, scalars = coached._loss(ts.params, mb)
+    mean, _ = coached.actor.apply(ts.params["actor"], mb["demo_obs"])
+    cloning = float(jnp.mean(jnp.sum((mean - mb["demo_action"]) ** 2, axis=-1)))
+    assert float(scalars["cloning_loss"]) == pytest.approx(cloning, rel=1e-5)
+    assert float(total) == pytest.approx(float(ppo_total) + 2.0 * cloning, rel=1e-5)
+
+
+def test_the_student_trains_and_resumes_bit_for_bit_with_its_demonstrations(tmp_path):
+    """Its state carries the teacher's steps, and a training stopped after its first chunk and resumed
+    logs the episodes (and the cloning loss) of one that ran straight through."""
+    from mudpit.env.config import EnvConfig
+    from mudpit.experiments.training.train import train
+    from tests.experiments.tinyrun import RUN_CHUNK, RUN_EPISODES, RUN_T_MAX, TRAIN_SCENARIOS
+
+    env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
+    algo = make_algorithm(
+        "student", env, num_envs=8, rollout_steps=16, minibatch_size=64, epochs=2, bc_epochs=2, bc_coef=1.0
+    )
+    logs = []
+    for name, stops in (("straight", None), ("resumed", 1)):
+        out = tmp_path / name
+        run = dict(chunk_iterations=RUN_CHUNK, show_progress=False, tensorboard=False)
+        if stops:
+            first = train(algo, env.default_params, (0,), RUN_EPISODES, out, stop_after_chunks=stops, **run)
+        result = train(algo, env.default_params, (0,), RUN_EPISODES, out, **run)
+        with np.load(out / "episodes.npz") as f:
+            logs.append({k: f[k] for k in ("episode_return", "cloning_loss")})
+    assert first.env_steps_per_seed < result.env_steps_per_seed
+    assert result.resumed_from_iteration == RUN_CHUNK
+    for column in ("episode_return", "cloning_loss"):
+        np.testing.assert_array_equal(logs[0][column], logs[1][column], err_msg=column)
+    assert np.all(np.isfinite(logs[0]["cloning_loss"]))

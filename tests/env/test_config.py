@@ -62,7 +62,7 @@ def test_out_of_range_values_name_field_and_range(field, value, message):
         ("filter_form", "textbook, printed"),
         ("timeout", "terminate, truncate"),
         ("failure_charge", "forfeit, eq26"),
-        ("reward", "ticr, task-climb"),
+        ("reward", "ticr, task-climb, ticr-climb"),
     ],
 )
 def test_unknown_choice_names_field_and_choices(field, choices):

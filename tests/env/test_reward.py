@@ -337,9 +337,13 @@ def test_the_shaped_task_reward_returns_minus_the_start_potential_for_any_climb(
         np.testing.assert_allclose(rewards[:-1], shaping[:-1], rtol=1e-6)  # no dense TICR term in it
         assert rewards[-1] == pytest.approx(cfg.k_term + shaping[-1], rel=1e-6)
         assert float(terms[-1].total) != pytest.approx(rewards[-1])  # Eq. (27) is still reported apart
-    # the default learner reward is Eq. (27)'s total
+    # the default learner reward is Eq. (27)'s total; "ticr-climb" adds the same shaping to it
     _, (t,) = run(CFG, [dict(climb_height_m=0.2)])
     assert float(t.reward) == float(t.total)
+    _, (both,) = run(EnvConfig(reward="ticr-climb"), [dict(climb_height_m=0.2)])
+    assert float(both.total) == pytest.approx(float(t.total), rel=1e-6)
+    assert float(both.reward) == pytest.approx(float(t.total) + float(both.climb_shaping), rel=1e-6)
+    assert float(both.climb_shaping) != 0.0
 
 
 def test_jit_vmap_over_64_states_matches_single_calls():

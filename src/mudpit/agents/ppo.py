@@ -134,7 +134,18 @@ class PPO(ActorCriticShell):
         entropy = gaussian_entropy(log_std).mean()
         value_loss = jnp.mean((mb["return"] - self._value(params, mb["obs"])) ** 2)
         total = policy_loss - c.ent_coef * entropy + c.vf_coef * value_loss
-        return total, jnp.stack([policy_loss, value_loss, entropy, jnp.exp(log_std).mean()])
+        scalars = {
+            "actor_loss": policy_loss,
+            "critic_loss": value_loss,
+            "entropy": entropy,
+            "sigma": jnp.exp(log_std).mean(),
+        }
+        return total, scalars
+
+    def _extra_samples(self, ts: PPOState, n: int, key: jax.Array) -> dict:
+        """Arrays of ``n`` rows shuffled into the minibatches beside the rollout's (none in PPO; the
+        student's demonstrations)."""
+        return {}
 
     @functools.partial(jax.jit, static_argnums=0)
     def iteration(self, ts: PPOState, env_params: EnvParams) -> tuple[PPOState, IterationLog]:
@@ -164,6 +175,7 @@ class PPO(ActorCriticShell):
             "return": flat(advantage + value),
         }
         n = batch["obs"].shape[0]
+        batch = {**batch, **self._extra_samples(ts, n, jax.random.fold_in(k_update, 1))}
         n_mb = n // c.minibatch_size
         tx = self._optimiser()
 
@@ -179,6 +191,6 @@ class PPO(ActorCriticShell):
             return jax.lax.scan(grad_step, carry, mbs)
 
         (params, opt), aux = jax.lax.scan(epoch, (ts.params, ts.opt), jax.random.split(k_update, c.epochs))
-        means = aux.reshape(-1, 4).mean(0)
-        scalars = {"actor_loss": means[0], "critic_loss": means[1], "entropy": means[2], "sigma": means[3]}
-        return PPOState(params=params, opt=opt, loop=loop, key=key), IterationLog(records, scalars)
+        scalars = jax.tree.map(jnp.mean, aux)
+        ts = dataclasses.replace(ts, params=params, opt=opt, loop=loop, key=key)
+        return ts, IterationLog(records, scalars)

@@ -10,7 +10,13 @@ history). Before its first PPO iteration the student
 2. fits its actor's mean to the teacher's actions on those steps (behaviour cloning,
    :func:`behaviour_cloning_loss`) and its critic to their discounted returns under the learner's
    reward (:func:`discounted_returns`), ``bc_epochs`` passes of Adam;
-3. then learns as PPO does (:class:`~mudpit.agents.ppo.PPO`, unchanged), from that start.
+3. then learns as PPO does (:class:`~mudpit.agents.ppo.PPO`), from that start, with the cloning loss
+   on a minibatch of the same demonstrations beside each PPO minibatch's loss, weighted by
+   ``bc_coef`` halving every ``bc_half_life_steps`` environment steps (the decaying auxiliary
+   imitation term of DAPG, Rajeswaran et al., RSS 2018, whose weight lambda_0 lambda_1^k decays per
+   iteration; a half-life in steps keeps its meaning at any budget and rollout size). ``bc_coef = 0``
+   is a start alone; the cloning loss is logged either way (``cloning_loss``), so a run shows how far
+   PPO carries the actor from the teacher.
 
 Fitting the critic too is what keeps the first PPO updates from undoing the cloned actor: an untrained
 critic's advantages are noise, and the clipped surrogate follows noise as readily as signal. The actor's
@@ -27,6 +33,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from mudpit.agents.heuristic import RecoveryHeuristic
@@ -49,6 +56,11 @@ class StudentConfig(PPOConfig):
     bc_epochs: int = 20
     bc_minibatch_size: int = 256
     bc_learning_rate: float = 1e-3  # Adam's usual rate for a supervised fit of a small MLP
+    # The cloning term kept in PPO's loss: its weight at the start (0: the start alone), beside a PPO
+    # loss whose surrogate is of order 0.1 (normalised advantages), and its half-life in environment
+    # steps (256k: one validation-study budget, a tenth of the paper's)
+    bc_coef: float = 0.0
+    bc_half_life_steps: float = 256_000.0
 
     def __post_init__(self):
         super().__post_init__()
@@ -58,7 +70,8 @@ class StudentConfig(PPOConfig):
             )
         check_config_ranges(
             self,
-            positive=("bc_learning_rate",),
+            positive=("bc_learning_rate", "bc_half_life_steps"),
+            nonnegative=("bc_coef",),
             counts=("bc_minibatch_size",),
             nonnegative_counts=("bc_epochs",),
         )
@@ -117,22 +130,64 @@ def behaviour_cloning_loss(mean: jax.Array, teacher_action: jax.Array, weight: j
     return weighted_mean(jnp.sum((mean - teacher_action) ** 2, axis=-1), weight)
 
 
+def kept_steps(demos: dict) -> dict:
+    """The demonstrations' steps of weight 1 (at least one row, of weight 0 when the teacher escaped
+    nothing, so that the arrays keep a shape to sample from)."""
+    keep = np.asarray(demos["weight"]) > 0
+    if not keep.any():
+        keep[0] = True
+    return {name: jnp.asarray(np.asarray(x)[keep]) for name, x in demos.items()}
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class StudentState(PPOState):
+    demos: dict  # the teacher's escaped steps (:func:`kept_steps`): obs, action, return, weight
+
+
 @dataclass(frozen=True)
 class Student(PPO):
     config: StudentConfig = StudentConfig()
     env: MudPitEnv = dataclasses.field(default_factory=MudPitEnv, compare=False)
     name: str = "student"
 
-    def init(self, key: jax.Array, env_params: EnvParams) -> PPOState:
+    def init(self, key: jax.Array, env_params: EnvParams) -> StudentState:
         k_init, k_bc = jax.random.split(key)
         ts = super().init(k_init, env_params)
-        params = self._pretrain(ts.params, self.demonstrations(env_params), k_bc)
-        return dataclasses.replace(ts, params=params, opt=self._optimiser().init(params))
+        demos = self.demonstrations(env_params)
+        params = self._pretrain(ts.params, demos, k_bc)
+        return StudentState(
+            params=params,
+            opt=self._optimiser().init(params),
+            loop=ts.loop,
+            key=ts.key,
+            demos=kept_steps(demos),
+        )
+
+    def cloning_weight(self, env_steps: jax.Array) -> jax.Array:
+        """bc_coef * 2^(-steps / half-life): the cloning term's weight after ``env_steps`` steps."""
+        c = self.config
+        return c.bc_coef * 0.5 ** (env_steps / c.bc_half_life_steps)
+
+    def _extra_samples(self, ts: StudentState, n: int, key: jax.Array) -> dict:
+        pick = jax.random.randint(key, (n,), 0, ts.demos["obs"].shape[0])
+        return {
+            "demo_obs": ts.demos["obs"][pick],
+            "demo_action": ts.demos["action"][pick],
+            "demo_weight": ts.demos["weight"][pick],
+            "cloning_weight": jnp.full((n,), self.cloning_weight(ts.loop.env_steps)),
+        }
+
+    def _loss(self, params, mb: dict):
+        total, scalars = super()._loss(params, mb)
+        mean, _ = self.actor.apply(params["actor"], mb["demo_obs"])
+        cloning = behaviour_cloning_loss(mean, mb["demo_action"], mb["demo_weight"])
+        return total + mb["cloning_weight"][0] * cloning, {**scalars, "cloning_loss": cloning}
 
     @functools.partial(jax.jit, static_argnums=0)
     def demonstrations(self, env_params: EnvParams) -> dict:
         """The teacher's episodes as flat samples: ``obs``, ``action``, ``return`` and ``weight`` (1 on
-        the steps of an escaped episode, 0 elsewhere)."""
+        the steps of an escaped episode, 0 elsewhere), every step of every pit's episode."""
         ep = teacher_episodes(env_params, TEACHERS[self.config.teacher]())
         weight = ep["alive"] & ep["escaped"][:, None]
         flat = lambda x: x.reshape((-1, *x.shape[2:]))  # noqa: E731

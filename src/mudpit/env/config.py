@@ -77,7 +77,7 @@ REWARD_SCALE = 4.5
 SUCCESS_MODES = ("rim", "whole_machine")
 OBSERVATION_MODES = ("paper", "extended")
 #: The reward a learner sees (see the field ``reward``).
-REWARD_MODES = ("ticr", "task-climb")
+REWARD_MODES = ("ticr", "task-climb", "ticr-climb")
 #: How Eq. (11) is read; see :func:`mudpit.env.actions.filter_command`.
 FILTER_FORMS = ("textbook", "printed")
 #: What reaching T_max means (see the module docstring).
@@ -206,6 +206,8 @@ class EnvConfig:
     # F = gamma_s Phi(s') - Phi(s), Phi = k_climb * climb height, Phi = 0 at a terminal state: over any
     # episode the discounted shaping sums to -Phi(s_0) whatever the machine did, so it changes no
     # policy's ranking, and unlike Eq. (12) it never charges backing off the wall to retry.
+    # "ticr-climb": Eq. (27) plus the same shaping, which by the same argument leaves the TICR's optimal
+    # policy unchanged and adds a step-by-step signal of height to its radial progress.
     reward: str = "ticr"
     # k_climb per metre of climb: a climb of a 1-m pit (the deepest training pits are 0.96 m) is worth
     # one escape's terminal reward, so the shaping is heard beside k_term

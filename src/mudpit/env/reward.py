@@ -9,8 +9,9 @@ Each equation is a small pure function below; :func:`reward_step` composes them 
 of per-episode memory in a :class:`RewardState` pytree of fixed-size arrays, so one step jits, vmaps over
 environments and scans over time. Beside it, the task reward with potential-based shaping on the
 climb height (:func:`potential_shaping`), which ``EnvConfig.reward = "task-climb"`` gives a learner
-instead (docs/beyond.md). The penalty terms carry their sign explicitly (the text extraction of
-the paper drops minus signs; Eqs. 13, 18 and 19 are described as penalties, so they are <= 0 here).
+instead and ``"ticr-climb"`` adds to the TICR (docs/beyond.md). The penalty terms carry their sign
+explicitly (the text extraction of the paper drops minus signs; Eqs. 13, 18 and 19 are described as
+penalties, so they are <= 0 here).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ class RewardTerms:
     forfeit: jax.Array  # the early-failure forfeit inside ``terminal`` (<= 0; 0 on every other step)
     total: jax.Array  # R_total, Eq. (27)
     climb_shaping: jax.Array  # gamma_s Phi(s') - Phi(s) on the climb height (computed in both modes)
-    reward: jax.Array  # what the learner sees: ``total`` ("ticr") or terminal + climb_shaping ("task-climb")
+    reward: jax.Array  # what the learner sees (:func:`learner_reward`)
     difficulty: jax.Array  # D_t, Eq. (15)
     difficulty_smoothed: jax.Array  # D*_t, Eq. (17)
     v_max_adap: jax.Array  # Eq. (14), m/s
@@ -280,9 +281,14 @@ def potential_shaping(phi, phi_next, terminal, gamma):
 
 
 def learner_reward(total, terminal_reward, shaping, cfg: EnvConfig):
-    """The reward a step returns: Eq. (27)'s total, or for ``reward="task-climb"`` the terminal reward
-    (Eq. 26 with the failure charge) plus the climb shaping."""
-    return total if cfg.reward == "ticr" else terminal_reward + shaping
+    """The reward a step returns: Eq. (27)'s total (``reward="ticr"``); the terminal reward (Eq. 26 with
+    the failure charge) plus the climb shaping (``"task-climb"``); or the total plus the shaping
+    (``"ticr-climb"``)."""
+    return {
+        "ticr": total,
+        "task-climb": terminal_reward + shaping,
+        "ticr-climb": total + shaping,
+    }[cfg.reward]
 
 
 # ---- the stateful step ------------------------------------------------------------------------------------

@@ -182,7 +182,7 @@ def test_a_bad_space_is_refused_naming_the_problem(space, words):
         (["--set", "bogus=1"], "unknown --set key 'bogus'"),
         (["--set", "epochs=3"], "searched by the study's space"),
         # a value the config refuses: refused here, not once by each worker
-        (["--set", "reward=bogus"], "EnvConfig.reward must be one of ticr, task-climb"),
+        (["--set", "reward=bogus"], "EnvConfig.reward must be one of ticr, task-climb, ticr-climb"),
         (["--set", "gamma=2"], "TAMPOConfig.gamma must be in [0, 1]"),
         (["--set", "alpha_0=0.1"], "alpha_scale: searched by the study's space"),
         (["--preset", "nope"], "no such file, nor a preset of tampo so named"),

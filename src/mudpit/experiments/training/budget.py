@@ -85,7 +85,7 @@ def check_shaping_discount(algo_config, env_config) -> None:
     if env_config.reward == "ticr" or gamma is None or gamma == env_config.shaping_gamma:
         return
     raise ValueError(
-        f"reward=task-climb shapes with shaping_gamma = {env_config.shaping_gamma} but the learner "
+        f"reward={env_config.reward} shapes with shaping_gamma = {env_config.shaping_gamma} but the learner "
         f"discounts with gamma = {gamma}; the shaping keeps the optimal policy only at the learner's "
         f"discount: --set shaping_gamma={gamma}"
     )

@@ -188,6 +188,11 @@ SPACES: dict[str, tuple[Param, ...]] = {
             choices=(0, 5, 20, 60),
             reason="passes of the fit to the teacher's escapes: none (plain PPO) to three times ours",
         ),
+        Param(
+            "bc_coef",
+            choices=(0.0, 0.3, 1.0, 3.0),
+            reason="the cloning term kept in PPO's loss: none (a start alone) to 10x the surrogate's size",
+        ),
     ),
 }
 
