@@ -14,14 +14,22 @@ from mudpit.agents.registry import make_algorithm
 from mudpit.agents.student import (
     StudentConfig,
     behaviour_cloning_loss,
+    demonstration_buffer,
     discounted_returns,
-    kept_steps,
 )
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.rollout import run_episodes
 from tests.helpers import EASY, HARD
 
-SMALL = dict(num_envs=4, rollout_steps=16, minibatch_size=32, epochs=2, bc_epochs=4, bc_minibatch_size=64)
+SMALL = dict(
+    num_envs=4,
+    rollout_steps=16,
+    minibatch_size=32,
+    epochs=2,
+    bc_epochs=4,
+    bc_minibatch_size=64,
+    bc_buffer_size=256,
+)
 
 
 def test_discounted_returns_and_cloning_loss_by_hand():
@@ -94,12 +102,16 @@ def test_the_cloning_term_in_ppos_loss_by_hand(student):
     cloning loss of the demonstrations in the minibatch, and it logs that cloning loss."""
     algo, params, demos = student
     ts = algo.init(jax.random.PRNGKey(0), params)
-    # only the escaped steps are kept, each of weight 1
+    # the buffer draws the escaped steps only, each of weight 1, and keeps its shape without any
     kept = ts.demos
-    assert kept["obs"].shape[0] == int(np.asarray(demos["weight"]).sum())
+    assert kept["obs"].shape == (algo.config.bc_buffer_size, demos["obs"].shape[1])
     assert bool(jnp.all(kept["weight"] == 1.0))
-    none = kept_steps({**demos, "weight": jnp.zeros_like(demos["weight"])})
-    assert none["obs"].shape[0] == 1 and float(none["weight"][0]) == 0.0
+    escaped = {tuple(row) for row in np.asarray(demos["obs"])[np.asarray(demos["weight"]) > 0]}
+    assert {tuple(row) for row in np.asarray(kept["obs"])} <= escaped
+    none = demonstration_buffer(
+        {**demos, "weight": jnp.zeros_like(demos["weight"])}, 8, jax.random.PRNGKey(0)
+    )
+    assert none["obs"].shape[0] == 8 and not bool(jnp.any(none["weight"]))
     coached = make_algorithm("student", algo.env, **{**SMALL, "bc_coef": 2.0, "bc_half_life_steps": 1000.0})
     assert float(coached.cloning_weight(jnp.int32(0))) == pytest.approx(2.0)
     assert float(coached.cloning_weight(jnp.int32(2000))) == pytest.approx(0.5)
@@ -124,12 +136,21 @@ def test_the_student_trains_and_resumes_bit_for_bit_with_its_demonstrations(tmp_
     """Its state carries the teacher's steps, and a training stopped after its first chunk and resumed
     logs the episodes (and the cloning loss) of one that ran straight through."""
     from mudpit.env.config import EnvConfig
+    from mudpit.experiments.evaluation.trained import read_trained
     from mudpit.experiments.training.train import train
     from tests.experiments.tinyrun import RUN_CHUNK, RUN_EPISODES, RUN_T_MAX, TRAIN_SCENARIOS
 
     env = MudPitEnv(scenario_ids=TRAIN_SCENARIOS, config=EnvConfig(t_max=RUN_T_MAX))
     algo = make_algorithm(
-        "student", env, num_envs=8, rollout_steps=16, minibatch_size=64, epochs=2, bc_epochs=2, bc_coef=1.0
+        "student",
+        env,
+        num_envs=8,
+        rollout_steps=16,
+        minibatch_size=64,
+        epochs=2,
+        bc_epochs=2,
+        bc_coef=1.0,
+        bc_buffer_size=256,
     )
     logs = []
     for name, stops in (("straight", None), ("resumed", 1)):
@@ -141,6 +162,9 @@ def test_the_student_trains_and_resumes_bit_for_bit_with_its_demonstrations(tmp_
         with np.load(out / "episodes.npz") as f:
             logs.append({k: f[k] for k in ("episode_return", "cloning_loss")})
     assert first.env_steps_per_seed < result.env_steps_per_seed
+    # an evaluation loads it on other pits than it trained on (the state's template is built there)
+    trained = read_trained(tmp_path / "straight").load(MudPitEnv(scenario_ids=(EASY, HARD)).default_params)
+    assert trained.seeds == [0]
     assert result.resumed_from_iteration == RUN_CHUNK
     for column in ("episode_return", "cloning_loss"):
         np.testing.assert_array_equal(logs[0][column], logs[1][column], err_msg=column)

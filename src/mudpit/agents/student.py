@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
 from mudpit.agents.heuristic import RecoveryHeuristic
@@ -61,6 +60,9 @@ class StudentConfig(PPOConfig):
     # steps (256k: one validation-study budget, a tenth of the paper's)
     bc_coef: float = 0.0
     bc_half_life_steps: float = 256_000.0
+    # the escaped steps the cloning term samples from, drawn once (the heuristic's escapes on the 672
+    # fitting pits are about 40k steps; 32k draws hold most of them, 1.2 MB of 9-D observations)
+    bc_buffer_size: int = 32_768
 
     def __post_init__(self):
         super().__post_init__()
@@ -72,7 +74,7 @@ class StudentConfig(PPOConfig):
             self,
             positive=("bc_learning_rate", "bc_half_life_steps"),
             nonnegative=("bc_coef",),
-            counts=("bc_minibatch_size",),
+            counts=("bc_minibatch_size", "bc_buffer_size"),
             nonnegative_counts=("bc_epochs",),
         )
 
@@ -130,19 +132,21 @@ def behaviour_cloning_loss(mean: jax.Array, teacher_action: jax.Array, weight: j
     return weighted_mean(jnp.sum((mean - teacher_action) ** 2, axis=-1), weight)
 
 
-def kept_steps(demos: dict) -> dict:
-    """The demonstrations' steps of weight 1 (at least one row, of weight 0 when the teacher escaped
-    nothing, so that the arrays keep a shape to sample from)."""
-    keep = np.asarray(demos["weight"]) > 0
-    if not keep.any():
-        keep[0] = True
-    return {name: jnp.asarray(np.asarray(x)[keep]) for name, x in demos.items()}
+def demonstration_buffer(demos: dict, size: int, key: jax.Array) -> dict:
+    """``size`` steps drawn with replacement from the demonstrations' steps of weight 1 (all of weight 0
+    when the teacher escaped nothing). Its shape is the same whatever the bank, as every leaf of a
+    training state's must be: an evaluation builds the state's template on other pits."""
+    weight = demos["weight"]
+    total = weight.sum()
+    p = jnp.where(total > 0, weight / jnp.maximum(total, 1.0), 1.0 / weight.shape[0])
+    pick = jax.random.choice(key, weight.shape[0], (size,), p=p)
+    return jax.tree.map(lambda x: x[pick], demos)
 
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class StudentState(PPOState):
-    demos: dict  # the teacher's escaped steps (:func:`kept_steps`): obs, action, return, weight
+    demos: dict  # :func:`demonstration_buffer`: obs, action, return, weight of the teacher's escapes
 
 
 @dataclass(frozen=True)
@@ -161,7 +165,7 @@ class Student(PPO):
             opt=self._optimiser().init(params),
             loop=ts.loop,
             key=ts.key,
-            demos=kept_steps(demos),
+            demos=demonstration_buffer(demos, self.config.bc_buffer_size, jax.random.fold_in(k_bc, 1)),
         )
 
     def cloning_weight(self, env_steps: jax.Array) -> jax.Array:
