@@ -17,6 +17,7 @@ from mudpit.agents.student import (
     demonstration_buffer,
     discounted_returns,
 )
+from mudpit.env.config import EnvConfig
 from mudpit.env.functional import MudPitEnv
 from mudpit.experiments.evaluation.rollout import run_episodes
 from tests.helpers import EASY, HARD
@@ -52,6 +53,8 @@ def test_bad_config_is_refused():
         StudentConfig(bc_coef=-0.1)
     with pytest.raises(ValueError, match="bc_half_life_steps"):
         StudentConfig(bc_half_life_steps=0.0)
+    with pytest.raises(ValueError, match=r"StudentConfig\.bc_states must be one of escapes, visited"):
+        StudentConfig(bc_states="everywhere")
 
 
 @pytest.fixture(scope="module")
@@ -98,8 +101,9 @@ def test_the_start_is_nearer_the_teacher_than_ppos_and_the_policy_needs_no_pit(s
 
 
 def test_the_cloning_term_in_ppos_loss_by_hand(student):
-    """DAPG's decaying term: the student's loss is PPO's plus bc_coef 2^(-steps/half-life) times the
-    cloning loss of the demonstrations in the minibatch, and it logs that cloning loss."""
+    """The student's loss is PPO's plus bc_coef 2^(-steps/half-life) times the cloning loss, on the
+    demonstrations drawn beside each sample (DAPG) or on the teacher's labels of the visited states
+    (DAgger); both cloning losses are logged."""
     algo, params, demos = student
     ts = algo.init(jax.random.PRNGKey(0), params)
     # the buffer draws the escaped steps only, each of weight 1, and keeps its shape without any
@@ -112,9 +116,6 @@ def test_the_cloning_term_in_ppos_loss_by_hand(student):
         {**demos, "weight": jnp.zeros_like(demos["weight"])}, 8, jax.random.PRNGKey(0)
     )
     assert none["obs"].shape[0] == 8 and not bool(jnp.any(none["weight"]))
-    coached = make_algorithm("student", algo.env, **{**SMALL, "bc_coef": 2.0, "bc_half_life_steps": 1000.0})
-    assert float(coached.cloning_weight(jnp.int32(0))) == pytest.approx(2.0)
-    assert float(coached.cloning_weight(jnp.int32(2000))) == pytest.approx(0.5)
     n = 8
     mb = {
         "obs": kept["obs"][:n],
@@ -122,20 +123,56 @@ def test_the_cloning_term_in_ppos_loss_by_hand(student):
         "log_prob": jnp.zeros(n),
         "advantage": jnp.linspace(-1.0, 1.0, n),
         "return": jnp.ones(n),
-        **coached._extra_samples(ts, n, jax.random.PRNGKey(1)),
+        "teacher_action": jnp.zeros((n, 2)),
+        "demo_obs": kept["obs"][n : 2 * n],
+        "demo_action": kept["action"][n : 2 * n],
+        "demo_weight": jnp.ones(n),
+        "cloning_weight": jnp.full(n, 0.5),
     }
-    ppo_total, _ = PPO._loss(coached, ts.params, mb)
-    total, scalars = coached._loss(ts.params, mb)
-    mean, _ = coached.actor.apply(ts.params["actor"], mb["demo_obs"])
-    cloning = float(jnp.mean(jnp.sum((mean - mb["demo_action"]) ** 2, axis=-1)))
-    assert float(scalars["cloning_loss"]) == pytest.approx(cloning, rel=1e-5)
-    assert float(total) == pytest.approx(float(ppo_total) + 2.0 * cloning, rel=1e-5)
+    sq = lambda a, b: float(jnp.mean(jnp.sum((a - b) ** 2, axis=-1)))  # noqa: E731
+    mean = lambda obs: algo.actor.apply(ts.params["actor"], obs)[0]  # noqa: E731
+    escapes, visited = sq(mean(mb["demo_obs"]), mb["demo_action"]), sq(mean(mb["obs"]), 0.0)
+    for states, cloning in (("escapes", escapes), ("visited", visited)):
+        coached = make_algorithm("student", algo.env, **{**SMALL, "bc_coef": 2.0, "bc_states": states})
+        ppo_total, _ = PPO._loss(coached, ts.params, mb)
+        total, scalars = coached._loss(ts.params, mb)
+        assert float(scalars["cloning_escapes"]) == pytest.approx(escapes, rel=1e-5)
+        assert float(scalars["cloning_visited"]) == pytest.approx(visited, rel=1e-5)
+        assert float(total) == pytest.approx(float(ppo_total) + 0.5 * cloning, rel=1e-5)
+    decaying = make_algorithm("student", algo.env, **{**SMALL, "bc_coef": 2.0, "bc_half_life_steps": 1000.0})
+    assert float(decaying.cloning_weight(jnp.int32(0))) == pytest.approx(2.0)
+    assert float(decaying.cloning_weight(jnp.int32(2000))) == pytest.approx(0.5)
 
 
-def test_the_student_trains_and_resumes_bit_for_bit_with_its_demonstrations(tmp_path):
-    """Its state carries the teacher's steps, and a training stopped after its first chunk and resumed
-    logs the episodes (and the cloning loss) of one that ran straight through."""
-    from mudpit.env.config import EnvConfig
+def test_the_teacher_shadows_each_episode_from_its_start():
+    """DAgger's labels: at the rollout's first states (fresh episodes) the label is the teacher's own
+    action from a fresh memory; the memory follows the episode, and one that ends leaves a fresh memory
+    for the next (episodes of T_max = 16 steps, rollouts of 8 and 16)."""
+    env = MudPitEnv(scenario_ids=(EASY, HARD), config=EnvConfig(t_max=16))
+    params = env.default_params
+    teacher = RecoveryHeuristic()
+    for steps in (8, 16):
+        algo = make_algorithm("student", env, **{**SMALL, "rollout_steps": steps, "bc_epochs": 0})
+        ts = algo.init(jax.random.PRNGKey(0), params)
+        first, _ = jax.vmap(teacher.act, in_axes=(None, 0, 0, None, 0, None))(
+            (), ts.teacher_state, ts.loop.obs, None, ts.loop.env_state, params
+        )
+        rolled, traj, _, _, beside = algo._rollout(ts, params, jax.random.PRNGKey(1))
+        np.testing.assert_allclose(beside["teacher_action"][0], first, atol=1e-6)
+        ended = np.asarray(traj.done[-1])
+        timer = np.asarray(rolled.teacher_state.timer)
+        if steps == 8:  # mid-episode: the memory has counted the 8 steps (no switch within 30)
+            assert not ended.any() and np.all(timer == 8)
+        else:  # every episode timed out at the last step: its memory is the fresh one
+            assert ended.all()
+            fresh = algo.fresh_teacher_states()
+            for now, start in zip(jax.tree.leaves(rolled.teacher_state), jax.tree.leaves(fresh), strict=True):
+                np.testing.assert_array_equal(now, start)
+
+
+def test_the_student_trains_and_resumes_bit_for_bit_with_its_teacher(tmp_path):
+    """Its state carries the teacher's steps and memory, and a training stopped after its first chunk
+    and resumed logs the episodes (and the cloning loss) of one that ran straight through."""
     from mudpit.experiments.evaluation.trained import read_trained
     from mudpit.experiments.training.train import train
     from tests.experiments.tinyrun import RUN_CHUNK, RUN_EPISODES, RUN_T_MAX, TRAIN_SCENARIOS
@@ -160,12 +197,12 @@ def test_the_student_trains_and_resumes_bit_for_bit_with_its_demonstrations(tmp_
             first = train(algo, env.default_params, (0,), RUN_EPISODES, out, stop_after_chunks=stops, **run)
         result = train(algo, env.default_params, (0,), RUN_EPISODES, out, **run)
         with np.load(out / "episodes.npz") as f:
-            logs.append({k: f[k] for k in ("episode_return", "cloning_loss")})
+            logs.append({k: f[k] for k in ("episode_return", "cloning_visited")})
     assert first.env_steps_per_seed < result.env_steps_per_seed
     # an evaluation loads it on other pits than it trained on (the state's template is built there)
     trained = read_trained(tmp_path / "straight").load(MudPitEnv(scenario_ids=(EASY, HARD)).default_params)
     assert trained.seeds == [0]
     assert result.resumed_from_iteration == RUN_CHUNK
-    for column in ("episode_return", "cloning_loss"):
+    for column in ("episode_return", "cloning_visited"):
         np.testing.assert_array_equal(logs[0][column], logs[1][column], err_msg=column)
-    assert np.all(np.isfinite(logs[0]["cloning_loss"]))
+    assert np.all(np.isfinite(logs[0]["cloning_visited"]))

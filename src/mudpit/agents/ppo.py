@@ -142,27 +142,34 @@ class PPO(ActorCriticShell):
         }
         return total, scalars
 
-    def _extra_samples(self, ts: PPOState, n: int, key: jax.Array) -> dict:
-        """Arrays of ``n`` rows shuffled into the minibatches beside the rollout's (none in PPO; the
-        student's demonstrations)."""
-        return {}
+    def _act_and_step(self, params: dict, loop, key: jax.Array, env_params: EnvParams):
+        """One step of every environment under the stochastic policy: (loop, transition, log pi(a|s),
+        episode record)."""
+        k_act, k_env = jax.random.split(key)
+        mean, log_std = self.actor.apply(params["actor"], loop.obs)
+        action = gaussian_sample(k_act, mean, log_std)
+        log_prob = gaussian_log_prob(mean, log_std, action)
+        loop, transition, record = env_loop_step(self.env, loop, action, k_env, env_params)
+        return loop, transition, log_prob, record
+
+    def _rollout(self, ts: PPOState, env_params: EnvParams, key: jax.Array):
+        """``rollout_steps`` steps: (the state with its new loop, trajectory, log-probs, episode records,
+        arrays (steps, envs, ...) shuffled into the minibatches beside the trajectory: none in PPO, the
+        student's cloning samples)."""
+
+        def one_step(loop, k):
+            loop, transition, log_prob, record = self._act_and_step(ts.params, loop, k, env_params)
+            return loop, (transition, log_prob, record)
+
+        keys = jax.random.split(key, self.config.rollout_steps)
+        loop, (traj, log_prob, records) = jax.lax.scan(one_step, ts.loop, keys)
+        return dataclasses.replace(ts, loop=loop), traj, log_prob, records, {}
 
     @functools.partial(jax.jit, static_argnums=0)
     def iteration(self, ts: PPOState, env_params: EnvParams) -> tuple[PPOState, IterationLog]:
         c = self.config
         key, k_roll, k_update = jax.random.split(ts.key, 3)
-
-        def one_step(loop, k):
-            k_act, k_env = jax.random.split(k)
-            mean, log_std = self.actor.apply(ts.params["actor"], loop.obs)
-            action = gaussian_sample(k_act, mean, log_std)
-            log_prob = gaussian_log_prob(mean, log_std, action)
-            loop, transition, record = env_loop_step(self.env, loop, action, k_env, env_params)
-            return loop, (transition, log_prob, record)
-
-        loop, (traj, log_prob, records) = jax.lax.scan(
-            one_step, ts.loop, jax.random.split(k_roll, c.rollout_steps)
-        )
+        rolled, traj, log_prob, records, beside = self._rollout(ts, env_params, k_roll)
         value = self._value(ts.params, traj.obs)
         deltas = td_errors(traj.reward, traj.discount, value, self._value(ts.params, traj.next_obs), c.gamma)
         advantage = gae(deltas, traj.done, c.gamma, c.gae_lambda)
@@ -173,9 +180,9 @@ class PPO(ActorCriticShell):
             "log_prob": flat(log_prob),
             "advantage": flat(advantage),
             "return": flat(advantage + value),
+            **{name: flat(x) for name, x in beside.items()},
         }
         n = batch["obs"].shape[0]
-        batch = {**batch, **self._extra_samples(ts, n, jax.random.fold_in(k_update, 1))}
         n_mb = n // c.minibatch_size
         tx = self._optimiser()
 
@@ -192,5 +199,5 @@ class PPO(ActorCriticShell):
 
         (params, opt), aux = jax.lax.scan(epoch, (ts.params, ts.opt), jax.random.split(k_update, c.epochs))
         scalars = jax.tree.map(jnp.mean, aux)
-        ts = dataclasses.replace(ts, params=params, opt=opt, loop=loop, key=key)
+        ts = dataclasses.replace(rolled, params=params, opt=opt, key=key)
         return ts, IterationLog(records, scalars)

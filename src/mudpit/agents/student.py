@@ -14,9 +14,13 @@ history). Before its first PPO iteration the student
    on a minibatch of the same demonstrations beside each PPO minibatch's loss, weighted by
    ``bc_coef`` halving every ``bc_half_life_steps`` environment steps (the decaying auxiliary
    imitation term of DAPG, Rajeswaran et al., RSS 2018, whose weight lambda_0 lambda_1^k decays per
-   iteration; a half-life in steps keeps its meaning at any budget and rollout size). ``bc_coef = 0``
-   is a start alone; the cloning loss is logged either way (``cloning_loss``), so a run shows how far
-   PPO carries the actor from the teacher.
+   iteration; a half-life in steps keeps its meaning at any budget and rollout size). With
+   ``bc_states = "visited"`` the term clones instead the teacher's action at the states the student
+   itself visits, the teacher shadowing each episode with its own memory (DAgger, Ross, Gordon and
+   Bagnell, AISTATS 2011: the labels are where the student's errors have taken it, not only where
+   the teacher would have been). ``bc_coef = 0`` is a start alone; both cloning losses are logged
+   either way (``cloning_escapes``, ``cloning_visited``), so a run shows how far PPO carries the
+   actor from the teacher.
 
 Fitting the critic too is what keeps the first PPO updates from undoing the cloned actor: an untrained
 critic's advantages are noise, and the clipped surrogate follows noise as readily as signal. The actor's
@@ -42,6 +46,13 @@ from mudpit.env.functional import EnvParams, MudPitEnv, reset_to, step_to
 
 #: The teachers a student can learn from (privileged controllers of :mod:`mudpit.agents`).
 TEACHERS = {"heuristic": RecoveryHeuristic}
+#: The states the cloning term in PPO's loss labels (module docstring).
+CLONING_STATES = ("escapes", "visited")
+
+
+def teacher_key() -> jax.Array:
+    """The key a teacher is asked with (the teachers act deterministically)."""
+    return jax.random.PRNGKey(0)
 
 
 @dataclass(frozen=True)
@@ -60,6 +71,9 @@ class StudentConfig(PPOConfig):
     # steps (256k: one validation-study budget, a tenth of the paper's)
     bc_coef: float = 0.0
     bc_half_life_steps: float = 256_000.0
+    # which states it labels: "escapes", the teacher's own escaped episodes (DAPG); "visited", the states
+    # the student visits, labelled by the teacher shadowing the student's path (DAgger)
+    bc_states: str = "escapes"
     # the escaped steps the cloning term samples from, drawn once (the heuristic's escapes on the 672
     # fitting pits are about 40k steps; 32k draws hold most of them, 1.2 MB of 9-D observations)
     bc_buffer_size: int = 32_768
@@ -69,6 +83,10 @@ class StudentConfig(PPOConfig):
         if self.teacher not in TEACHERS:
             raise ValueError(
                 f"StudentConfig.teacher must be one of {', '.join(TEACHERS)}; got {self.teacher!r}"
+            )
+        if self.bc_states not in CLONING_STATES:
+            raise ValueError(
+                f"StudentConfig.bc_states must be one of {', '.join(CLONING_STATES)}; got {self.bc_states!r}"
             )
         check_config_ranges(
             self,
@@ -89,7 +107,7 @@ def teacher_episodes(env_params: EnvParams, teacher) -> dict:
 
         def body(carry, _):
             obs, state, tstate, done = carry
-            action, tstate = teacher.act((), tstate, obs, jax.random.PRNGKey(0), state, env_params)
+            action, tstate = teacher.act((), tstate, obs, teacher_key(), state, env_params)
             obs_next, state_next, reward, info = step_to(env_params, state, action)
             record = {
                 "obs": obs,
@@ -101,7 +119,7 @@ def teacher_episodes(env_params: EnvParams, teacher) -> dict:
             ended = done | info["terminated"] | info["truncated"]
             return (obs_next, state_next, tstate, ended), record
 
-        carry = (obs, state, teacher.init(jax.random.PRNGKey(0)), jnp.bool_(False))
+        carry = (obs, state, teacher.init(teacher_key()), jnp.bool_(False))
         _, records = jax.lax.scan(body, carry, None, length=env_params.config.t_max)
         return records
 
@@ -147,6 +165,7 @@ def demonstration_buffer(demos: dict, size: int, key: jax.Array) -> dict:
 @dataclass(frozen=True)
 class StudentState(PPOState):
     demos: dict  # :func:`demonstration_buffer`: obs, action, return, weight of the teacher's escapes
+    teacher_state: object  # the teacher's memory along each environment's episode (leaves (num_envs, ...))
 
 
 @dataclass(frozen=True)
@@ -166,33 +185,72 @@ class Student(PPO):
             loop=ts.loop,
             key=ts.key,
             demos=demonstration_buffer(demos, self.config.bc_buffer_size, jax.random.fold_in(k_bc, 1)),
+            teacher_state=self.fresh_teacher_states(),
         )
+
+    @property
+    def teacher(self):
+        return TEACHERS[self.config.teacher]()
+
+    def fresh_teacher_states(self) -> object:
+        """The teacher's memory at an episode's start, one per environment of the rollout."""
+        n = self.config.num_envs
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), self.teacher.init(teacher_key()))
 
     def cloning_weight(self, env_steps: jax.Array) -> jax.Array:
         """bc_coef * 2^(-steps / half-life): the cloning term's weight after ``env_steps`` steps."""
         c = self.config
         return c.bc_coef * 0.5 ** (env_steps / c.bc_half_life_steps)
 
-    def _extra_samples(self, ts: StudentState, n: int, key: jax.Array) -> dict:
-        pick = jax.random.randint(key, (n,), 0, ts.demos["obs"].shape[0])
-        return {
+    def _rollout(self, ts: StudentState, env_params: EnvParams, key: jax.Array):
+        """PPO's rollout, with the teacher shadowing every environment: at each state the student visits
+        it is asked what it would do, its memory following the student's path (and starting afresh at
+        each episode's start); beside the trajectory go those labels and, for the cloning term on the
+        escapes, a draw from the demonstration buffer per sample."""
+        c, teacher, fresh = self.config, self.teacher, self.fresh_teacher_states()
+        ask = jax.vmap(teacher.act, in_axes=(None, 0, 0, None, 0, None))
+
+        def one_step(carry, k):
+            loop, memory = carry
+            label, memory = ask((), memory, loop.obs, teacher_key(), loop.env_state, env_params)
+            loop, transition, log_prob, record = self._act_and_step(ts.params, loop, k, env_params)
+            ended = lambda x: transition.done.reshape((-1,) + (1,) * (x.ndim - 1))  # noqa: E731
+            memory = jax.tree.map(lambda f, m: jnp.where(ended(m), f, m), fresh, memory)
+            return (loop, memory), (transition, log_prob, record, label)
+
+        keys = jax.random.split(key, c.rollout_steps)
+        (loop, memory), (traj, log_prob, records, labels) = jax.lax.scan(
+            one_step, (ts.loop, ts.teacher_state), keys
+        )
+        shape = (c.rollout_steps, c.num_envs)
+        pick = jax.random.randint(jax.random.fold_in(key, 1), shape, 0, ts.demos["obs"].shape[0])
+        beside = {
+            "teacher_action": labels,
             "demo_obs": ts.demos["obs"][pick],
             "demo_action": ts.demos["action"][pick],
             "demo_weight": ts.demos["weight"][pick],
-            "cloning_weight": jnp.full((n,), self.cloning_weight(ts.loop.env_steps)),
+            "cloning_weight": jnp.full(shape, self.cloning_weight(ts.loop.env_steps)),
         }
+        rolled = dataclasses.replace(ts, loop=loop, teacher_state=memory)
+        return rolled, traj, log_prob, records, beside
 
     def _loss(self, params, mb: dict):
+        """PPO's loss plus the decaying cloning term on the escapes (DAPG) or on the visited states
+        (DAgger); both cloning losses are logged."""
         total, scalars = super()._loss(params, mb)
-        mean, _ = self.actor.apply(params["actor"], mb["demo_obs"])
-        cloning = behaviour_cloning_loss(mean, mb["demo_action"], mb["demo_weight"])
-        return total + mb["cloning_weight"][0] * cloning, {**scalars, "cloning_loss": cloning}
+        demo_mean, _ = self.actor.apply(params["actor"], mb["demo_obs"])
+        escapes = behaviour_cloning_loss(demo_mean, mb["demo_action"], mb["demo_weight"])
+        mean, _ = self.actor.apply(params["actor"], mb["obs"])
+        visited = jnp.mean(jnp.sum((mean - mb["teacher_action"]) ** 2, axis=-1))
+        cloning = escapes if self.config.bc_states == "escapes" else visited
+        scalars = {**scalars, "cloning_escapes": escapes, "cloning_visited": visited}
+        return total + mb["cloning_weight"][0] * cloning, scalars
 
     @functools.partial(jax.jit, static_argnums=0)
     def demonstrations(self, env_params: EnvParams) -> dict:
         """The teacher's episodes as flat samples: ``obs``, ``action``, ``return`` and ``weight`` (1 on
         the steps of an escaped episode, 0 elsewhere), every step of every pit's episode."""
-        ep = teacher_episodes(env_params, TEACHERS[self.config.teacher]())
+        ep = teacher_episodes(env_params, self.teacher)
         weight = ep["alive"] & ep["escaped"][:, None]
         flat = lambda x: x.reshape((-1, *x.shape[2:]))  # noqa: E731
         returns = discounted_returns(ep["reward"], ep["alive"], self.config.gamma)
