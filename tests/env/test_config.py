@@ -63,6 +63,7 @@ def test_out_of_range_values_name_field_and_range(field, value, message):
         ("timeout", "terminate, truncate"),
         ("failure_charge", "forfeit, eq26"),
         ("reward", "ticr, task-climb, ticr-climb"),
+        ("speed_band", "velocity, speed"),
     ],
 )
 def test_unknown_choice_names_field_and_choices(field, choices):

@@ -101,6 +101,12 @@ def test_speed_band_eq13_penalises_both_sides_and_is_zero_inside():
     assert float(speed_reward(1.30, v_adap, CFG)) == pytest.approx(-S * 0.25)  # above v_max_adap
     for v in (0.2, 0.8, 1.05):
         assert float(speed_reward(v, v_adap, CFG)) == 0.0
+    # the band on |v|: reversing inside it is free, a stall either way and an overspeed in reverse are not
+    speed = EnvConfig(speed_band="speed")
+    assert float(speed_reward(-0.5, v_adap, speed)) == 0.0
+    assert float(speed_reward(-0.05, v_adap, speed)) == pytest.approx(-S * 0.15)
+    assert float(speed_reward(-1.30, v_adap, speed)) == pytest.approx(-S * 0.25)
+    assert float(speed_reward(0.05, v_adap, speed)) == float(speed_reward(0.05, v_adap, CFG))
 
 
 def test_smoothness_eq18():

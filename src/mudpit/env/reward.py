@@ -144,8 +144,10 @@ def speed_reward(v_veh, v_max_adap, cfg: EnvConfig):
 
     Zero inside the band [v_min_eff, v_max_adap]; linear in the shortfall below (the "no-progress"
     penalty, which also covers reversing: v_veh < 0 is a shortfall of v_min_eff - v_veh) and in the
-    excess above (overspeed).
+    excess above (overspeed). With ``cfg.speed_band = "speed"`` the band is on |v_veh| instead
+    (docs/beyond.md): reversing inside it costs nothing.
     """
+    v_veh = jnp.abs(v_veh) if cfg.speed_band == "speed" else v_veh
     too_slow = jnp.maximum(0.0, cfg.v_min_eff_mps - v_veh)
     too_fast = jnp.maximum(0.0, v_veh - v_max_adap)
     return -cfg.k_v * (too_slow + too_fast)
