@@ -384,6 +384,26 @@ class Named:
         return self._overrides
 
 
+def test_against_the_ceiling_counts_pits_by_the_majority_of_seeds(tmp_path):
+    """A pit is a policy's when more than half its seeds escape it; the ceiling's when it escapes it."""
+    results = {
+        ("ceiling", "interp"): _success_result([[1, 1, 0, 0]]),
+        ("tampo", "interp"): _success_result([[1, 1, 1, 0], [1, 0, 1, 0], [0, 0, 1, 1]]),
+        ("heuristic", "interp"): _success_result([[0, 1, 0, 0]]),
+    }
+    chosen = {("tampo", "full"): Named("tampo")}
+    doc = document.Document(tmp_path)
+    sections.against_ceiling_section(doc, chosen, [], results, ("interp",), ("heuristic", "ceiling"))
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in doc.markdown().splitlines()]
+    rows = {c[0]: c[2:] for c in cells if len(c) == 6 and c[1] == "interp"}
+    # TAMPO: p0 by two seeds of three, p1 by one (not its), p2 by all three (beyond the ceiling), p3 by one
+    assert rows["TAMPO"] == ["3", "1 of 2", "1 (p2)", "1"]
+    assert rows["heuristic"] == ["1", "1 of 2", "0", "1"]
+    doc = document.Document(tmp_path)
+    sections.against_ceiling_section(doc, chosen, [], results, ("interp",), ("heuristic",))
+    assert doc.markdown() == document.Document(tmp_path).markdown()  # no ceiling, no section
+
+
 def test_tampo_rank_counts_the_baselines_that_beat_it_and_a_changed_rank_is_reported():
     chosen = {("tampo", "full"): Named("tampo")} | {(a, "full"): Named(a, a) for a in ("sac", "ppo", "ddpg")}
     results = {(n, "interp"): _result(v) for n, v in {"tampo": 50.0, "sac": 60.0, "ppo": 40.0, "ddpg": 55.0,

@@ -359,10 +359,7 @@ def beyond_straight_section(doc: Document, chosen, sensitive, results, sets, ref
         straight = results["straight", s]
         escaped = {e["scenario"] for e in straight["episodes"] if e["success"]}
         others = {x["id"] for x in straight["scenarios"]} - escaped
-        entries = [(label_of(k), chosen[k].name) for k in row_order() if k in chosen]
-        entries += [(f"{label_of(trained_key(r))} {setting_text(r, chosen)}", r.name) for r in sensitive]
-        entries += [(name, name) for name in references if name != "straight"]
-        for label, name in entries:
+        for label, name in policy_rows(chosen, sensitive, references, leave_out="straight"):
             on, off = restrict_to_pits(results[name, s], escaped), restrict_to_pits(results[name, s], others)
             reached = {e["scenario"] for e in off["episodes"] if e["success"]}
             rows.append(
@@ -374,6 +371,53 @@ def beyond_straight_section(doc: Document, chosen, sensitive, results, sets, ref
     doc.table(
         ["policy", "set", "seeds", "S.R. on the straight climb's pits %",
          "S.R. on the other pits % [95 % CI]", "other pits escaped by a seed"],
+        rows,
+    )  # fmt: skip
+
+
+def policy_rows(chosen, sensitive, references, leave_out: str) -> list[tuple[str, str]]:
+    """(label, result name) of every policy a per-pit table has a row for: the report's runs, the
+    sensitivity runs labelled by their overrides, and the references but ``leave_out``."""
+    rows = [(label_of(k), chosen[k].name) for k in row_order() if k in chosen]
+    rows += [(f"{label_of(trained_key(r))} {setting_text(r, chosen)}", r.name) for r in sensitive]
+    return rows + [(name, name) for name in references if name != leave_out]
+
+
+def pit_shares(result: dict) -> dict[str, float]:
+    """Per pit, the share of the result's seeds that escape it."""
+    outcomes: dict[str, list[bool]] = {}
+    for e in result["episodes"]:
+        outcomes.setdefault(e["scenario"], []).append(bool(e["success"]))
+    return {pit: float(np.mean(x)) for pit, x in outcomes.items()}
+
+
+def against_ceiling_section(doc: Document, chosen, sensitive, results, sets, references):
+    """Pit by pit against the ceiling: the ceiling's pits a policy escapes, the pits it escapes that the
+    ceiling does not, and the ceiling's pits it leaves. A policy escapes a pit when most of its seeds do
+    (more than half); the ceiling (one deterministic run per pit) when it does at all."""
+    if "ceiling" not in references:
+        return
+    doc.heading("Against the ceiling, pit by pit")
+    doc.text(
+        "Per pit, a policy escapes it when more than half of its seeds do. The ceiling is Table 6's, per "
+        "pit the best of the scripted manoeuvres and the heuristic: the second column counts the "
+        "ceiling's pits the policy escapes too, the third the pits it escapes that the ceiling does not "
+        "(the first of them named), the last the ceiling's pits it does not escape."
+    )
+    rows = []
+    for s in sets:
+        ceiling = {pit for pit, share in pit_shares(results["ceiling", s]).items() if share > 0}
+        for label, name in policy_rows(chosen, sensitive, references, leave_out="ceiling"):
+            escaped = {pit for pit, share in pit_shares(results[name, s]).items() if share > 0.5}
+            beyond = sorted(escaped - ceiling)
+            named = f" ({', '.join(beyond[:3])}{', ...' if len(beyond) > 3 else ''})" if beyond else ""
+            rows.append(
+                [label, s, str(len(results[name, s]["seeds"])), f"{len(escaped & ceiling)} of {len(ceiling)}",
+                 f"{len(beyond)}{named}", str(len(ceiling - escaped))]
+            )  # fmt: skip
+    doc.table(
+        ["policy", "set", "seeds", "the ceiling's pits escaped", "pits escaped beyond the ceiling",
+         "the ceiling's pits left"],
         rows,
     )  # fmt: skip
 

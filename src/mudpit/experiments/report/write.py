@@ -14,6 +14,7 @@ from mudpit.experiments.report.runs import REFERENCES, find_runs, representative
 from mudpit.experiments.report.sections import (
     LATE_PHASE_FRACTION,
     ablation_section,
+    against_ceiling_section,
     beyond_straight_section,
     paired_section,
     performance_section,
@@ -123,6 +124,7 @@ def _evaluate_and_write(say, runs_dir, runs, config, references, sets, scenario_
         ablation_section(doc, chosen, results, sets, reps)
     paired_section(doc, chosen, results, sets, reps)
     beyond_straight_section(doc, chosen, sensitive, results, sets, references, reps)
+    against_ceiling_section(doc, chosen, sensitive, results, sets, references)
     sensitivity_section(doc, sensitive, chosen, results, sets)
     with say.step("typical pits (Figs. 21-32)"):
         typical_section(doc, chosen, config, say)
