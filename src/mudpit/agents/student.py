@@ -74,8 +74,9 @@ class StudentConfig(PPOConfig):
     # which states it labels: "escapes", the teacher's own escaped episodes (DAPG); "visited", the states
     # the student visits, labelled by the teacher shadowing the student's path (DAgger)
     bc_states: str = "escapes"
-    # the escaped steps the cloning term samples from, drawn once (the heuristic's escapes on the 672
-    # fitting pits are about 40k steps; 32k draws hold most of them, 1.2 MB of 9-D observations)
+    # the escaped steps the cloning term samples from, drawn once: of the order of the escaped steps
+    # themselves (the heuristic escapes about half the fitting pits, each in under T_max = 256 steps),
+    # 1.2 MB of 9-D observations per seed in the checkpoint
     bc_buffer_size: int = 32_768
 
     def __post_init__(self):
@@ -151,20 +152,21 @@ def behaviour_cloning_loss(mean: jax.Array, teacher_action: jax.Array, weight: j
 
 
 def demonstration_buffer(demos: dict, size: int, key: jax.Array) -> dict:
-    """``size`` steps drawn with replacement from the demonstrations' steps of weight 1 (all of weight 0
-    when the teacher escaped nothing). Its shape is the same whatever the bank, as every leaf of a
-    training state's must be: an evaluation builds the state's template on other pits."""
+    """``size`` steps (observation, action, weight) drawn with replacement from the demonstrations'
+    steps of weight 1 (all of weight 0 when the teacher escaped nothing). Its shape is the same
+    whatever the bank, as every leaf of a training state's must be: an evaluation builds the state's
+    template on other pits."""
     weight = demos["weight"]
     total = weight.sum()
     p = jnp.where(total > 0, weight / jnp.maximum(total, 1.0), 1.0 / weight.shape[0])
     pick = jax.random.choice(key, weight.shape[0], (size,), p=p)
-    return jax.tree.map(lambda x: x[pick], demos)
+    return {name: demos[name][pick] for name in ("obs", "action", "weight")}
 
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class StudentState(PPOState):
-    demos: dict  # :func:`demonstration_buffer`: obs, action, return, weight of the teacher's escapes
+    demos: dict  # :func:`demonstration_buffer`: obs, action, weight of the teacher's escapes
     teacher_state: object  # the teacher's memory along each environment's episode (leaves (num_envs, ...))
 
 
