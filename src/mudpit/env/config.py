@@ -78,6 +78,7 @@ SUCCESS_MODES = ("rim", "whole_machine")
 OBSERVATION_MODES = ("paper", "extended")
 #: The reward a learner sees (see the field ``reward``).
 REWARD_MODES = ("ticr", "task-climb", "ticr-climb")
+#: What Eq. (13)'s speed band bounds (see the field ``speed_band``).
 SPEED_BANDS = ("velocity", "speed")
 #: How Eq. (11) is read; see :func:`mudpit.env.actions.filter_command`.
 FILTER_FORMS = ("textbook", "printed")
@@ -210,15 +211,15 @@ class EnvConfig:
     # "ticr-climb": Eq. (27) plus the same shaping, which by the same argument leaves the TICR's optimal
     # policy unchanged and adds a step-by-step signal of height to its radial progress.
     reward: str = "ticr"
-    # Eq. (13)'s band on the signed velocity ("velocity", as printed) charges reversing as a shortfall
-    # of v_min_eff, so a back-off to gain a run-up costs k_v (v_min_eff + |v|) per step; "speed" puts
-    # the band on |v|: a reversal inside the band costs nothing, a stall or a spin in place still does
-    speed_band: str = "velocity"
     # k_climb per metre of climb: a climb of a 1-m pit (the deepest training pits are 0.96 m) is worth
     # one escape's terminal reward, so the shaping is heard beside k_term
     k_climb: float = 50.0 * REWARD_SCALE
     # gamma_s must be the learner's discount for the invariance to hold; a training checks that it is
     shaping_gamma: float = 0.99
+    # Eq. (13)'s band on the signed velocity ("velocity", as printed) charges reversing as a shortfall
+    # of v_min_eff, so a back-off to gain a run-up costs k_v (v_min_eff + |v|) per step; "speed" puts
+    # the band on |v|: a reversal inside the band costs nothing, a stall or a spin in place still does
+    speed_band: str = "velocity"
 
     # ---- observation bounds (Section 3.1.1 "theoretical bounds") ----------------------------------------
     # (the articulation bound is the simulator's own stop, VehicleParams.steering.articulation_limit_rad,
