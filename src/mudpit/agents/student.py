@@ -243,7 +243,7 @@ class Student(PPO):
         demo_mean, _ = self.actor.apply(params["actor"], mb["demo_obs"])
         escapes = behaviour_cloning_loss(demo_mean, mb["demo_action"], mb["demo_weight"])
         mean, _ = self.actor.apply(params["actor"], mb["obs"])
-        visited = jnp.mean(jnp.sum((mean - mb["teacher_action"]) ** 2, axis=-1))
+        visited = behaviour_cloning_loss(mean, mb["teacher_action"], jnp.ones(mean.shape[0]))
         cloning = escapes if self.config.bc_states == "escapes" else visited
         scalars = {**scalars, "cloning_escapes": escapes, "cloning_visited": visited}
         return total + mb["cloning_weight"][0] * cloning, scalars

@@ -14,6 +14,7 @@ from mudpit.experiments.evaluation.statistics import (
     mean_std,
     paired_interval,
     probability_of_improvement,
+    score_matrix,
 )
 from mudpit.experiments.report.document import (
     SET_TITLES,
@@ -384,11 +385,9 @@ def policy_rows(chosen, sensitive, references, leave_out: str) -> list[tuple[str
 
 
 def pit_shares(result: dict) -> dict[str, float]:
-    """Per pit, the share of the result's seeds that escape it."""
-    outcomes: dict[str, list[bool]] = {}
-    for e in result["episodes"]:
-        outcomes.setdefault(e["scenario"], []).append(bool(e["success"]))
-    return {pit: float(np.mean(x)) for pit, x in outcomes.items()}
+    """Per pit, the share of the result's seeds that escape it (the columns of its success matrix)."""
+    shares = np.nanmean(score_matrix(result, "success"), axis=0)
+    return {s["id"]: float(x) for s, x in zip(result["scenarios"], shares, strict=True)}
 
 
 def against_ceiling_section(doc: Document, chosen, sensitive, results, sets, references):
