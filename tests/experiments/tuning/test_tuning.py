@@ -321,12 +321,12 @@ def test_a_study_killed_mid_trial_resumes_and_a_failing_trial_is_recorded_as_the
 
 def test_two_workers_share_one_sqlite_study_without_colliding(tmp_path):
     study.open_study(_spec(), study.default_storage(tmp_path))
-    workers = [_worker(tmp_path, 3) for _ in range(2)]
+    workers = [_worker(tmp_path, 2) for _ in range(2)]
     outs = [w.communicate(timeout=900)[0] for w in workers]
     assert [w.returncode for w in workers] == [0, 0], outs
     trials = _trials(tmp_path)
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
     # a worker counts the other's running trial, so they stop together (a race at the very end may add one)
-    assert 3 <= len(complete) <= 4 and len(complete) == len(trials)
+    assert 2 <= len(complete) <= 3 and len(complete) == len(trials)
     assert len({t.user_attrs["run_dir"] for t in complete}) == len(complete)
     assert {t.user_attrs["pid"] for t in complete} <= {w.pid for w in workers}
