@@ -52,7 +52,7 @@ def pytest_configure(config):
 
     OUT.mkdir(exist_ok=True)
     jax.config.update("jax_log_compiles", True)
-    _HANDLER = _CompileLog(open(OUT / f"{os.getpid()}.tsv", "a", buffering=1))  # noqa: SIM115
+    _HANDLER = _CompileLog(open(OUT / f"{os.getpid()}.tsv", "a", buffering=1))
     logger = logging.getLogger("jax")
     logger.addHandler(_HANDLER)
     logger.setLevel(logging.DEBUG)
@@ -101,7 +101,7 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=40)
     args = parser.parse_args()
     if not list(args.folder.glob("*.tsv")):
-        sys.exit(f"suite_profile: no profile in {args.folder}; run python -m pytest -p benchmarks.suite_profile")
+        sys.exit(f"suite_profile: no profile in {args.folder} (python -m pytest -p benchmarks.suite_profile)")
     print(summarise(args.folder, args.top))
 
 
